@@ -52,7 +52,8 @@ def lower_bound_first_piola(P_c: sp.Matrix, F: sp.Matrix) -> sp.Matrix:
 class ManufacturedMechanics:
     """Exact displacement, its gradient and the body force, as numpy callables of X.
 
-    Each callable takes X in scikit-fem layout (dim, ...) and returns
+    Each callable takes X in scikit-fem layout (dim, ...) (then the values of the builder's
+    ``parameters``, if any) and returns
     u: (dim, ...), grad_u: (dim, dim, ...), body_force: (dim, ...), F: (3, 3, ...).
     """
 
@@ -64,9 +65,10 @@ class ManufacturedMechanics:
     fields: dict
     first_piola: Callable | None = None      # X -> (3, 3, ...) P of the exact solution
 
-    def traction(self, X, normal) -> np.ndarray:
-        """T0 = P N on a boundary with reference unit normal ``normal`` (dim,), (dim, ...)."""
-        P = self.first_piola(X)
+    def traction(self, X, normal, *params) -> np.ndarray:
+        """T0 = P N on a boundary with reference unit normal ``normal`` (dim,), (dim, ...);
+        ``params``: values of the builder's ``parameters`` (e.g. t), if any."""
+        P = self.first_piola(X, *params)
         d = len(normal)
         return np.einsum("iJ...,J->i...", P[:d, :d], np.asarray(normal, float))
 
@@ -83,7 +85,8 @@ def _compile(exprs, args, dtype=float):
 
 def manufactured_mechanics(u, X, *, geometry: str, first_piola, fields: dict,
                            axes: sp.Matrix, hoop_sign: int = 1,
-                           method: str = "complex-step") -> ManufacturedMechanics:
+                           method: str = "complex-step",
+                           parameters: tuple = ()) -> ManufacturedMechanics:
     """Build the manufactured problem for displacement ``u`` (list of sympy exprs of ``X``).
 
     Parameters
@@ -98,6 +101,10 @@ def manufactured_mechanics(u, X, *, geometry: str, first_piola, fields: dict,
         seconds). ``"complex-step"`` (default): the compiled sympy law P(F(X), q(X), N(X))
         evaluated at X + i h E_J, dP/dX_J = Im P / h with h = 1e-30 (no subtraction, so
         exact to rounding; Squire & Trapp 1998). A test holds the two against each other.
+    parameters : extra sympy symbols (e.g. the time t) that u, ``fields`` and ``axes`` may
+        depend on. Every compiled callable then takes their values after X,
+        ``f(X, *values)`` (scalars or arrays broadcastable to X.shape[1:]); DIV is still
+        taken in X only. Default (): the callables take X alone, as before.
     """
     if method not in ("symbolic", "complex-step"):
         raise ValueError(f"method must be 'symbolic' or 'complex-step', got {method!r}")
@@ -109,6 +116,7 @@ def manufactured_mechanics(u, X, *, geometry: str, first_piola, fields: dict,
     q_X = [sp.sympify(fields[n]) for n in FIELD_SYMBOLS]
     N_X = sp.Matrix(axes)
     F_X = deformation_gradient(u, X, geometry, hoop_sign)
+    Xp = list(X) + list(parameters)
     args = list(Fs) + [qs[n] for n in FIELD_SYMBOLS] + list(Ns)
     values = list(F_X) + q_X + list(N_X)
     n_a = len(args)
@@ -117,33 +125,34 @@ def manufactured_mechanics(u, X, *, geometry: str, first_piola, fields: dict,
         varying = [k for k, e in enumerate(values) if sp.sympify(e).free_symbols & set(X)]
         dPda = [sp.diff(P[i, J], args[k]) for i in range(3) for J in range(3) for k in varying]
         law = _compile(list(P) + dPda, args)
-        kin = _compile(values + [sp.diff(values[k], x) for k in varying for x in X], list(X))
+        kin = _compile(values + [sp.diff(values[k], x) for k in varying for x in X], Xp)
         n_v = len(varying)
 
-        def P_and_grad(Xv):
-            vals = kin(*Xv)
-            a, dadX = vals[:n_a], vals[n_a:].reshape((n_v, dim) + Xv.shape[1:])
+        def P_and_grad(Xv, pv=()):
+            vals = kin(*Xv, *pv)
+            a, dadX = vals[:n_a], vals[n_a:].reshape((n_v, dim) + vals.shape[1:])
             out = law(*a)
-            Pv = out[:9].reshape((3, 3) + Xv.shape[1:])
-            D = out[9:].reshape((3, 3, n_v) + Xv.shape[1:])   # dP_iJ/d(varying arg)
+            Pv = out[:9].reshape((3, 3) + out.shape[1:])
+            D = out[9:].reshape((3, 3, n_v) + out.shape[1:])   # dP_iJ/d(varying arg)
             return Pv, np.einsum("iJa...,aJ...->i...", D[:, :dim], dadX)
     else:
         law = _compile(list(P), args, dtype=complex)
-        kin = _compile(values, list(X), dtype=complex)
+        kin = _compile(values, Xp, dtype=complex)
         h = 1e-30
 
-        def P_and_grad(Xv):
-            Pv = law(*kin(*Xv)).real.reshape((3, 3) + Xv.shape[1:])
-            dP = np.zeros((3,) + Xv.shape[1:])
+        def P_and_grad(Xv, pv=()):
+            out = law(*kin(*Xv, *pv))
+            Pv = out.real.reshape((3, 3) + out.shape[1:])
+            dP = np.zeros((3,) + out.shape[1:])
             for J in range(dim):
                 Xc = Xv.astype(complex)
                 Xc[J] += 1j * h
-                dP += law(*kin(*Xc)).imag.reshape((3, 3) + Xv.shape[1:])[:, J] / h
+                dP += law(*kin(*Xc, *pv)).imag.reshape((3, 3) + out.shape[1:])[:, J] / h
             return Pv, dP
 
-    def body_force(Xv):
+    def body_force(Xv, *pv):
         Xv = np.asarray(Xv, dtype=float)
-        Pv, dP = P_and_grad(Xv)
+        Pv, dP = P_and_grad(Xv, pv)
         if geometry == "axisymmetric":
             R = Xv[0]
             div = np.stack([dP[0] + (Pv[0, 0] - Pv[2, 2]) / R, dP[1] + Pv[1, 0] / R])
@@ -151,17 +160,22 @@ def manufactured_mechanics(u, X, *, geometry: str, first_piola, fields: dict,
             div = dP
         return -div
 
-    u_f = _compile(list(u), list(X))
-    gu_f = _compile([sp.diff(ui, x) for ui in u for x in X], list(X))
-    F_f = _compile(list(F_X), list(X))
+    u_f = _compile(list(u), Xp)
+    gu_f = _compile([sp.diff(ui, x) for ui in u for x in X], Xp)
+    F_f = _compile(list(F_X), Xp)
+
+    def _tensor(f, n):
+        def call(Xv, *pv):
+            out = f(*np.asarray(Xv, float), *pv)
+            return out.reshape((n, n) + out.shape[1:])
+        return call
+
     return ManufacturedMechanics(
         geometry=geometry,
-        displacement=lambda Xv: u_f(*np.asarray(Xv, float)),
-        grad_displacement=lambda Xv: gu_f(*np.asarray(Xv, float)).reshape(
-            (dim, dim) + np.shape(Xv)[1:]),
+        displacement=lambda Xv, *pv: u_f(*np.asarray(Xv, float), *pv),
+        grad_displacement=_tensor(gu_f, dim),
         body_force=body_force,
-        deformation_gradient=lambda Xv: F_f(*np.asarray(Xv, float)).reshape(
-            (3, 3) + np.shape(Xv)[1:]),
+        deformation_gradient=_tensor(F_f, 3),
         fields={n: sp.sympify(fields[n]) for n in FIELD_SYMBOLS},
-        first_piola=lambda Xv: P_and_grad(np.asarray(Xv, dtype=float))[0],
+        first_piola=lambda Xv, *pv: P_and_grad(np.asarray(Xv, dtype=float), pv)[0],
     )

@@ -19,6 +19,15 @@ contraction 0.96 plus a smooth bending perturbation, so every term (collagen, fl
 compressed side, F-bar) is active. Model: WLC collagen + upper-bound fluid with
 cavitation, F-bar, Q1 (and Q2 on the axisymmetric meshes), Table ``parameters``.
 
+Newton iteration (printed first): on the 3840-hexahedron cylinder
+(``cylinder_mesh(n_radial=8, n_axial=20)``, 13,167 dofs, Q1, WLC collagen + upper-bound fluid,
+F-bar) the pieces of one Newton iteration are timed in interleaved rounds (every piece once
+per round, so machine load affects all alike), and medians printed: the residual; the
+tangent by the original path (dense-B kernel, COO -> CSR) and the current one (structured
+kernel, fixed sparsity pattern); the linear solve K du = -R by each available solver of
+``reference.fem.linsolve`` (``superlu``, ``amg`` with the rigid-body modes, ``pardiso`` if
+pypardiso is installed); and residual + tangent + solve per solver.
+
 Meshes: the 3D O-grid cylinder at levels 0..3 (144 .. 73,728 hexahedra; level 3 only with
 ``--full``) and the axisymmetric rectangle at three sizes. Output: a printed table and JSON
 (with provenance). For reference, the paper reports about 27 s per Newton iteration of its
@@ -167,6 +176,84 @@ def bench_mesh(name: str, mesh, geometry: str, order: int, *, repeats: int,
     return row
 
 
+def _timed(fn) -> tuple[float, object]:
+    t0 = time.perf_counter()
+    out = fn()
+    return time.perf_counter() - t0, out
+
+
+def _tangent(solver, u: np.ndarray, *, old: bool):
+    """The Jacobian by the original path (dense-B kernel, COO -> CSR, 4096-element chunks)
+    or the current one (structured kernel, fixed pattern, the default chunk)."""
+    asm = solver.asm
+    saved = asm.kernel, asm.sparse_assembly, asm.chunk
+    if old:
+        asm.kernel, asm.sparse_assembly, asm.chunk = "dense", "coo", 4096
+    try:
+        return solver.jacobian(u)
+    finally:
+        asm.kernel, asm.sparse_assembly, asm.chunk = saved
+
+
+def bench_newton_iteration(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 5) -> dict:
+    """Medians of the pieces of one mechanics Newton iteration (module docstring)."""
+    from reference.fem.linsolve import available_linear_solvers, get_linear_solver
+    from reference.fem.mechanics_solver import MechanicsSolver
+    from reference.fem.meshes import cylinder_mesh
+
+    mesh = cylinder_mesh(n_radial=n_radial, n_axial=n_axial)
+    solver = MechanicsSolver(_problem(mesh, "3d", 1))
+    u = _state(solver, "3d")
+    _ = solver.bc_scale                       # computed once, outside the timings
+    X = solver.doflocs
+    solvers = {name: get_linear_solver(name, **({"coordinates": X, "block_size": 3}
+                                                if name == "amg" else {}))
+               for name in available_linear_solvers()}
+    pieces = {"residual": lambda: solver.residual(u),
+              "tangent_old": lambda: _tangent(solver, u, old=True),
+              "tangent_new": lambda: _tangent(solver, u, old=False)}
+    times: dict[str, list[float]] = {k: [] for k in list(pieces) + list(solvers)}
+    rel: dict[str, float] = {}
+    for _ in range(repeats):
+        for name, fn in pieces.items():
+            t, out = _timed(fn)
+            times[name].append(t)
+            if name == "residual":
+                r = -out
+            elif name == "tangent_new":
+                K = out
+        for name, solve in solvers.items():
+            t, x = _timed(lambda: solve(K, r))
+            times[name].append(t)
+            rel[name] = float(np.linalg.norm(K @ x - r) / np.linalg.norm(r))
+    med = {k: float(np.median(v)) for k, v in times.items()}
+    return {"mesh": f"cylinder_mesh(n_radial={n_radial}, n_axial={n_axial})",
+            "n_elements": int(mesh.t.shape[1]), "n_dofs": int(solver.n_dofs),
+            "nnz": int(K.nnz), "repeats": repeats, "median_s": med,
+            "relative_residual": rel,
+            "amg_iterations": getattr(solvers.get("amg"), "iterations", None),
+            "newton_iteration_s": {name: med["residual"] + med["tangent_new"] + med[name]
+                                   for name in solvers}}
+
+
+def newton_text(b: dict) -> str:
+    """The Newton-iteration figures as printed lines."""
+    m = b["median_s"]
+    lines = [f"Newton iteration, {b['mesh']}: {b['n_elements']} hexahedra, {b['n_dofs']} dofs, "
+             f"nnz {b['nnz']}, medians of {b['repeats']} interleaved rounds",
+             f"  residual                                 {m['residual']:8.3f} s",
+             f"  tangent, old (dense B, COO->CSR, 4096)   {m['tangent_old']:8.3f} s",
+             f"  tangent, new (structured, pattern, 512)  {m['tangent_new']:8.3f} s",
+             f"  tangent speed-up                         "
+             f"{m['tangent_old'] / m['tangent_new']:8.2f} x"]
+    for name, total in b["newton_iteration_s"].items():
+        its = f", {b['amg_iterations']} GMRES its" if name == "amg" else ""
+        lines.append(f"  solve {name:<8} {m[name]:8.3f} s (rel. residual "
+                     f"{b['relative_residual'][name]:.1e}{its});  per Newton iteration "
+                     f"{total:8.3f} s")
+    return "\n".join(lines)
+
+
 def run(*, full: bool = False, repeats: int = 3) -> dict:
     from reference.fem.meshes import axisymmetric_mesh, cylinder_level
 
@@ -206,12 +293,20 @@ def _row_text(r: dict) -> str:
 
 
 def main(json_path: str = "bench_mechanics.json", *, full: bool = False,
-         repeats: int = 3) -> int:
-    print(HEADER)
-    result = run(full=full, repeats=repeats)
-    print("\n" + HEADER)
-    for r in result["rows"]:
-        print(_row_text(r))
+         repeats: int = 3, newton_only: bool = False, newton_repeats: int = 5) -> int:
+    newton_figures = bench_newton_iteration(repeats=newton_repeats)
+    print(newton_text(newton_figures) + "\n", flush=True)
+    if newton_only:
+        result = {"benchmark": "mechanics", "rows": [],
+                  "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, full=full,
+                                           repeats=repeats)}
+    else:
+        print(HEADER)
+        result = run(full=full, repeats=repeats)
+        print("\n" + HEADER)
+        for r in result["rows"]:
+            print(_row_text(r))
+    result["newton_iteration"] = newton_figures
     write_json_atomic(json_path, result)
     print(f"wrote {json_path}")
     return 0
@@ -222,5 +317,9 @@ if __name__ == "__main__":
     ap.add_argument("--json", default="bench_mechanics.json")
     ap.add_argument("--full", action="store_true", help="include the 73,728-element level 3")
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--newton-only", action="store_true",
+                    help="only the Newton-iteration figures on the 3840-element cylinder")
+    ap.add_argument("--newton-repeats", type=int, default=5)
     a = ap.parse_args()
-    raise SystemExit(main(a.json, full=a.full, repeats=a.repeats))
+    raise SystemExit(main(a.json, full=a.full, repeats=a.repeats, newton_only=a.newton_only,
+                          newton_repeats=a.newton_repeats))

@@ -298,6 +298,7 @@ STUDY_MODULES = (
     "verification.solute_studies",
     "verification.fluid_studies",
     "verification.mechanics_studies",
+    "verification.coupled_studies",
 )
 
 

@@ -651,10 +651,10 @@ def coupled_swelling(prob, u0, times, *, scheme: str = "be", collagen_scheme: st
 
     c = [np.full(w.shape, SWELLING.rho0_c_ini if rho0_c_ini is None else rho0_c_ini)]
     for n in range(1, len(times)):
-        sch = "cn" if cs == "bdf2" and n == 1 else cs
+        # step n: the shared weights of reference.fem.timeint (BDF2 starts by one BE step)
         c.append(collagen_step(c[-1], Pi_c_new=Pi_c(run.states[n]), dt=times[n] - times[n - 1],
-                               scheme=sch, Pi_c_old=Pi_c(run.states[n - 1]),
-                               rho0_c_older=c[-2] if sch == "bdf2" else None))
+                               scheme=cs, step=n, Pi_c_old=Pi_c(run.states[n - 1]),
+                               rho0_c_older=c[-2] if n >= 2 else None))
     return {"times": np.asarray(times), "states": run.states, "newton": run.newton,
             "fluid_mass": [prob.total_mass(u) for u in run.states],
             "collagen_mass": [float(np.sum(ci * w)) for ci in c], "rho0_c": c[-1]}

@@ -12,6 +12,17 @@ once, in chunks. Dofs are interleaved, dof = dim * scalar_dof + component (as sc
 (e_r, e_z, e_theta)): B_p[a*2 + i]_kL = delta_ik dN_a/dX_L for k, L in {r, z}, plus
 B_p[a*2 + 0]_theta,theta = N_a / R (the hoop term), and the measure R dR dZ.
 
+B is mostly zeros, so the kernel never forms it: :meth:`MechanicsAssembler.apply_Bt`
+computes sum_x B_p[x, m] V_p[x, ...] from the gradients dN_a/dX_L (and N_a / R) alone, and
+the tangent is two such products, K_e = sum_p B_p^T (B_p^T diag_p^T)^T (about 3x fewer
+flops than the dense triple product, no (e, q, 9, m) array). The global matrix is assembled
+into a :class:`~reference.fem.assembly.SparsityPattern` computed once per assembler (one
+``np.bincount`` per Jacobian, no COO -> CSR conversion). The original dense-B kernel and the
+COO assembly are kept (``kernel = "dense"``, ``sparse_assembly = "coo"``) as readable
+cross-checks and for the benchmark's old-vs-new comparison; a subclass that overrides
+:meth:`MechanicsAssembler.B` (the negative controls in the tests) gets the dense kernel,
+which uses its B.
+
 :func:`reference_residual` and :func:`reference_tangent` are the same weak form written as
 scikit-fem ``LinearForm`` / ``BilinearForm`` (readable, slow); the tests hold the kernel
 against them.
@@ -23,12 +34,18 @@ import numpy as np
 import scipy.sparse as sp
 import skfem
 
+from reference.fem.assembly import SparsityPattern
 from reference.fem.axes import from_batch, to_batch
 from reference.fem.spaces import element_for
 from reference.mechanics.fbar import ElementTangent, projection_operator
 from reference.mechanics.kinematics import deformation_gradient
 
 DEFAULT_INTORDER = {1: 3, 2: 5}   # Gauss 2 and 3 points per direction: exact for the mass matrix
+# elements per batch: 512 keeps the (e, q, 9, 9) tangent temporaries of a Q1 hexahedron batch
+# within a few MB (measured ~15% faster Jacobians than 4096 on the 3840-element cylinder)
+DEFAULT_CHUNK = 512
+KERNELS = ("structured", "dense")
+SPARSE_ASSEMBLIES = ("pattern", "coo")
 
 
 class MechanicsAssembler:
@@ -41,12 +58,19 @@ class MechanicsAssembler:
     order : 1 (Q1) or 2 (Q2).
     intorder : quadrature degree (default 3 for Q1, 5 for Q2).
     fbar : build the dilatation projector (Q1: element mean; Q2: linear discontinuous).
+    chunk : elements per batch of the kernel.
+
+    Attributes ``kernel`` (``"structured"`` or ``"dense"``) and ``sparse_assembly``
+    (``"pattern"`` or ``"coo"``) select the implementation; the defaults are the fast ones,
+    the others the original code paths, identical to round-off.
     """
 
     hoop_sign = 1.0   # -1 only in negative controls (a flipped hoop term)
+    kernel = "structured"
+    sparse_assembly = "pattern"
 
     def __init__(self, mesh, geometry: str, order: int, *, intorder: int | None = None,
-                 fbar: bool = True, chunk: int = 4096):
+                 fbar: bool = True, chunk: int = DEFAULT_CHUNK):
         if geometry not in ("axisymmetric", "3d"):
             raise ValueError(f"geometry must be 'axisymmetric' or '3d', got {geometry!r}")
         if order not in (1, 2):
@@ -74,9 +98,8 @@ class MechanicsAssembler:
         self.n_elements, self.n_points = self.w.shape
         self.chunk = int(chunk)
         self.Pm = self._projector() if fbar else None
-        m = self.edofs.shape[1]
-        self._rows = np.repeat(self.edofs, m, axis=1).ravel()
-        self._cols = np.tile(self.edofs, (1, m)).ravel()
+        self._pattern: SparsityPattern | None = None
+        self._coo_index: tuple[np.ndarray, np.ndarray] | None = None
 
     # ---------------------------------------------------------------- setup
     def _projector(self) -> np.ndarray:
@@ -94,6 +117,20 @@ class MechanicsAssembler:
     def chunks(self):
         for s in range(0, self.n_elements, self.chunk):
             yield slice(s, min(s + self.chunk, self.n_elements))
+
+    @property
+    def pattern(self) -> SparsityPattern:
+        """The CSR pattern of the global tangent (built on first use, then cached)."""
+        if self._pattern is None:
+            self._pattern = SparsityPattern.block(self.edofs, self.edofs,
+                                                  (self.n_dofs, self.n_dofs))
+        return self._pattern
+
+    def _use_structured_kernel(self) -> bool:
+        """The structured kernel, unless asked for the dense one or B is overridden."""
+        if self.kernel not in KERNELS:
+            raise ValueError(f"kernel must be one of {KERNELS}, got {self.kernel!r}")
+        return self.kernel == "structured" and type(self).B is MechanicsAssembler.B
 
     # ---------------------------------------------------------------- kinematics
     def element_displacements(self, u: np.ndarray) -> np.ndarray:
@@ -123,17 +160,63 @@ class MechanicsAssembler:
             B[:, :, 2, 2, :, 0] = self.hoop_sign * self.N[sl] / self.X[0][sl][..., None]
         return B.reshape(e, q, 9, a * d)
 
+    def apply_Bt(self, V: np.ndarray, sl: slice = slice(None), *,
+                 sum_points: bool = False) -> np.ndarray:
+        """sum_x B_p[x, m] V_p[x, ...] without forming B.
+
+        Parameters
+        ----------
+        V : (e, q, 9, ...) F-space values at the quadrature points of elements ``sl``.
+        sum_points : also sum over the quadrature points p.
+
+        Returns
+        -------
+        (e, q, m, ...), or (e, m, ...) with ``sum_points``; m = a * dim + i.
+        """
+        G = self.G[sl]                                        # (e, q, a, L)
+        e, q, a, d = G.shape
+        rest = V.shape[3:]
+        V_grad = V.reshape((e, q, 3, 3) + rest)[:, :, :d, :d]  # (e, q, i, L, ...)
+        lead, p = ((e,), "") if sum_points else ((e, q), "q")
+        out = np.einsum(f"eqaL,eqiL...->e{p}ai...", G, V_grad, optimize=True)
+        if self.geometry == "axisymmetric":                   # the hoop row, into i = 0
+            hoop = self.hoop_sign * self.N[sl] / self.X[0][sl][..., None]   # (e, q, a)
+            out[(slice(None),) * (len(lead) + 1) + (0,)] += np.einsum(
+                f"eqa,eq...->e{p}a...", hoop, V[:, :, 8], optimize=True)
+        return out.reshape(lead + (a * d,) + rest)
+
     # ---------------------------------------------------------------- assembly
+    def _scatter(self, Re: np.ndarray, sl: slice, out: np.ndarray) -> None:
+        """out[edofs] += Re for the elements ``sl`` (duplicates summed)."""
+        out += np.bincount(self.edofs[sl].ravel(), weights=Re.ravel(), minlength=self.n_dofs)
+
     def assemble_vector(self, S_chunks) -> np.ndarray:
         """sum_e sum_p S_p : B_p into a global vector; ``S_chunks`` yields (slice, S)."""
         R = np.zeros(self.n_dofs)
         for sl, S in S_chunks:
-            Re = np.einsum("eqx,eqxm->em", S.reshape(S.shape[:2] + (9,)), self.B(sl))
-            np.add.at(R, self.edofs[sl], Re)
+            S9 = S.reshape(S.shape[:2] + (9,))
+            if self._use_structured_kernel():
+                Re = self.apply_Bt(S9, sl, sum_points=True)
+            else:
+                Re = np.einsum("eqx,eqxm->em", S9, self.B(sl))
+            self._scatter(Re, sl, R)
         return R
 
     def element_matrices(self, sl: slice, T: ElementTangent) -> np.ndarray:
         """K_e (e, m, m) from the F-space tangent of elements ``sl``."""
+        if not self._use_structured_kernel():
+            return self.element_matrices_dense(sl, T)
+        # (diag_p B_p)^T = B_p^T diag_p^T, then K_e = sum_p B_p^T (diag_p B_p)
+        DB_t = self.apply_Bt(np.swapaxes(T.diag, 2, 3), sl)             # (e, q, n, x)
+        Ke = self.apply_Bt(np.swapaxes(DB_t, 2, 3), sl, sum_points=True)  # (e, m, n)
+        for L, C, Rv in T.lowrank:
+            BL = self.apply_Bt(L, sl)                                     # (e, q, m)
+            BR = self.apply_Bt(Rv, sl)
+            Ke += np.swapaxes(BL, 1, 2) @ (C @ BR)
+        return Ke
+
+    def element_matrices_dense(self, sl: slice, T: ElementTangent) -> np.ndarray:
+        """K_e (e, m, m) with the dense B (the original kernel; readable, slower)."""
         B = self.B(sl)
         Ke = np.einsum("eqxm,eqxy,eqyn->emn", B, T.diag, B, optimize=True)
         for L, C, Rv in T.lowrank:
@@ -144,19 +227,32 @@ class MechanicsAssembler:
 
     def assemble_matrix(self, T_chunks) -> sp.csr_matrix:
         """Global sparse tangent from (slice, ElementTangent) chunks."""
-        data = np.empty(self._rows.shape)
         m2 = self.edofs.shape[1] ** 2
+        data = np.empty(self.n_elements * m2)
         for sl, T in T_chunks:
             Ke = self.element_matrices(sl, T)
             data[sl.start * m2: sl.stop * m2] = Ke.ravel()
-        return sp.coo_matrix((data, (self._rows, self._cols)),
+        if self.sparse_assembly == "pattern":
+            return self.pattern.assemble(data)
+        if self.sparse_assembly == "coo":
+            return self._assemble_coo(data)
+        raise ValueError(f"sparse_assembly must be one of {SPARSE_ASSEMBLIES}, "
+                         f"got {self.sparse_assembly!r}")
+
+    def _assemble_coo(self, data: np.ndarray) -> sp.csr_matrix:
+        """The original assembly: COO triplets converted to CSR (sort + sum) every call."""
+        if self._coo_index is None:
+            m = self.edofs.shape[1]
+            self._coo_index = (np.repeat(self.edofs, m, axis=1).ravel(),
+                               np.tile(self.edofs, (1, m)).ravel())
+        return sp.coo_matrix((data, self._coo_index),
                              shape=(self.n_dofs, self.n_dofs)).tocsr()
 
     def load_vector(self, b0: np.ndarray) -> np.ndarray:
         """int b0 . v dV for a body force b0 at quadrature points, (e, q, dim) -> (n_dofs,)."""
         fe = np.einsum("eqi,eqa,eq->eai", b0, self.N, self.w).reshape(self.n_elements, -1)
         R = np.zeros(self.n_dofs)
-        np.add.at(R, self.edofs, fe)
+        self._scatter(fe, slice(None), R)
         return R
 
 

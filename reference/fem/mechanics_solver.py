@@ -30,8 +30,8 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
+from reference.fem.linsolve import DEFAULT_LINEAR_SOLVER, get_linear_solver
 from reference.fem.mechanics_assembly import MechanicsAssembler
 from reference.fem.newton import NewtonError, NewtonResult, newton
 from reference.mechanics.fbar import FORMULATIONS, element_stress_and_tangent
@@ -112,10 +112,10 @@ class MechanicsSolution:
     equilibrium: list[tuple[float, float]] = field(default_factory=list)
 
 
-def sparse_lu_solve(K, r: np.ndarray) -> np.ndarray:
-    """K dx = r by SuperLU with the COLAMD ordering (measured 1.5x faster than MMD on the
-    3D Q2 systems here; see docs/api-mechanics.md)."""
-    return spla.spsolve(K.tocsc(), r, permc_spec="COLAMD")
+# The default linear solver of the Newton steps (SuperLU, COLAMD ordering: measured 1.5x
+# faster than MMD on the 3D Q2 systems here; see docs/api-mechanics.md). The old name is
+# kept as an alias; other choices: reference.fem.linsolve.get_linear_solver.
+sparse_lu_solve = get_linear_solver(DEFAULT_LINEAR_SOLVER)
 
 
 def _at_points(value, X: np.ndarray, name: str) -> np.ndarray:

@@ -69,6 +69,7 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
            norm: Callable[[np.ndarray], float] = lambda r: float(np.linalg.norm(r)),
            admissible: Callable[[np.ndarray], bool] | None = None,
            callback: Callable[[int, np.ndarray, float], None] | None = None,
+           fallback: str = "largest",
            ) -> NewtonResult:
     """Solve residual(x) = 0 from x0.
 
@@ -85,9 +86,17 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
     anyway (a non-monotone step), at most ``nonmonotone`` times in a row; this crosses
     the kink and Newton then converges on the smooth branch.
 
+    ``fallback="best"`` takes the trial with the smallest residual instead of the largest
+    step: from a state on one side of the kink the full step can land on a state whose
+    full step leads back (a two-cycle, seen in the coupled upper bound at kappa^f = 1 GPa,
+    ``reference.coupling.solvers``); the best trial breaks the cycle.
+
     Raises :class:`NewtonError` when no acceptable step is found or ``max_iter`` is
     exceeded.
     """
+    if fallback not in ("largest", "best"):
+        raise ValueError(f"fallback must be 'largest' or 'best', got {fallback!r}")
+    fallback_rule = fallback
     x = np.array(x0, dtype=float, copy=True)
     R = residual(x)
     r0 = norm(R)
@@ -107,7 +116,7 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
             raise NewtonError(f"linear solve gave a non-finite update at iteration {it}",
                               history)
         alpha = 1.0
-        fallback = None          # the largest admissible trial: (alpha, x, R, |R|)
+        best = None              # the fallback trial (largest or best): (alpha, x, R, |R|)
         accepted = False
         for _ in range(max_backtracks + 1):
             xt = x + alpha * dx
@@ -120,17 +129,17 @@ def newton(residual: Callable[[np.ndarray], np.ndarray],
                 except (ValueError, FloatingPointError):
                     ok = False
             if ok and np.isfinite(rt):
-                if fallback is None:
-                    fallback = (alpha, xt, Rt, rt)
+                if best is None or (fallback_rule == "best" and rt < best[3]):
+                    best = (alpha, xt, Rt, rt)
                 if not line_search or rt <= (1 - 1e-4 * alpha) * history[-1] or rt <= tol:
                     accepted = True
                     break
             alpha *= 0.5
         if accepted:
             n_nonmonotone = 0
-        elif fallback is not None and n_nonmonotone < nonmonotone:
+        elif best is not None and n_nonmonotone < nonmonotone:
             n_nonmonotone += 1
-            alpha, xt, Rt, rt = fallback
+            alpha, xt, Rt, rt = best
         else:
             raise NewtonError(f"line search found no acceptable step at iteration {it} "
                               f"(residual {history[-1]:.3e})", history)

@@ -191,6 +191,60 @@ class TissueModel:
             return lower_bound_tangent(self._c(F, fields, "first_piola"), A_c, F)
         return A_c
 
+    def fluid_content_derivative(self, F: np.ndarray, fields: QuadratureFields) -> np.ndarray:
+        """dP/drho0^f at fixed F, (..., 3, 3), Pa m^3/kg: the coupling of the momentum
+        balance to the fluid content (the block dR_u/drho0^f of the coupled problem).
+
+        Upper bound: P^f = J h(J^*) F^-T with J^* = J rho0_f_sat / rho0^f (``(Pf)``,
+        ``(saturation)``, ``(cavitation)``), so dP/drho0^f = -J h'(J^*) J^* / rho0^f F^-T
+        (zero on the cavitated branch). Lower bound ``(equalpr)`` (R14) and collagen alone:
+        zero, the stress does not depend on the fluid content.
+        """
+        if self.fluid != "upper":
+            return np.zeros(np.shape(F))
+        from reference.fluid import fluid_mean_stress_derivative
+
+        J = np.linalg.det(F)
+        rho = np.asarray(fields.rho0_f, dtype=float)
+        J_star = J * np.asarray(fields.rho0_f_sat, dtype=float) / rho
+        dh = fluid_mean_stress_derivative(J_star, kappa_f=self.kappa_f,
+                                          cavitation=self.cavitation)
+        return (-J * dh * J_star / rho)[..., None, None] * transpose(inv(F))
+
+    def fluid_pressure(self, F: np.ndarray, fields: QuadratureFields
+                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The fluid stress that drives the flux of ``(fluidflux)``, with its derivatives.
+
+        Returns (p, dp/dF (..., 3, 3), dp/drho0^f (...,)); p in Pa, tension positive
+        (sigma^f = p 1).
+
+        - Upper bound: p = h(J^*), J^* = det F rho0_f_sat / rho0^f, the fluid's own stress
+          of ``(Pf)`` with ``(cavitation)`` (R3, R4): dp/dF = h' J^* F^-T,
+          dp/drho0^f = -h' J^* / rho0^f.
+        - Lower bound: p = tr(sigma^c) / 3, ``(equalpr)`` (R14, R31; the reading LB-a of the
+          flux driver): with s = P^c : F / 3, p = s / J and
+          dp/dF = (A^c^T : F + P^c) / (3 J) - p F^-T; it does not depend on rho0^f.
+        """
+        J = np.linalg.det(F)
+        FiT = transpose(inv(F))
+        if self.fluid == "upper":
+            from reference.fluid import fluid_mean_stress, fluid_mean_stress_derivative
+
+            rho = np.asarray(fields.rho0_f, dtype=float)
+            J_star = J * np.asarray(fields.rho0_f_sat, dtype=float) / rho
+            kw = dict(kappa_f=self.kappa_f, cavitation=self.cavitation)
+            h = fluid_mean_stress(J_star, **kw)
+            dh = fluid_mean_stress_derivative(J_star, **kw)
+            return h, (dh * J_star)[..., None, None] * FiT, -dh * J_star / rho
+        if self.fluid == "lower":
+            P_c = self._c(F, fields, "first_piola")
+            A_c = self._c(F, fields, "tangent")
+            p = np.einsum("...ij,...ij->...", P_c, F) / (3.0 * J)
+            dp = ((np.einsum("...iJkL,...iJ->...kL", A_c, F) + P_c) / (3.0 * J)[..., None, None]
+                  - p[..., None, None] * FiT)
+            return p, dp, np.zeros(np.shape(J))
+        raise ValueError("fluid='none' has no fluid pressure")
+
     def partial_stresses(self, F: np.ndarray, fields: QuadratureFields) -> dict[str, np.ndarray]:
         """P_c, P_f, P and the Cauchy stresses sigma_c, sigma_f, sigma = P F^T / J; J."""
         J = np.linalg.det(F)

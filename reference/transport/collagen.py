@@ -15,11 +15,20 @@ at every material point (node or quadrature point), with the sources of
   reading of ``reference.sources``).
 
 Pi^c does not depend on rho0^c in either law, so each scheme is an explicit update in
-the given source history (implicit in the species that drive it):
+the given source history (implicit in the species that drive it), with the step weights
+(a, theta) of ``reference.fem.timeint`` (the one set every field uses):
+
+    rho^{n+1} = [dt (theta Pi^{n+1} + (1 - theta) Pi^n) - a[1] rho^n - a[2] rho^{n-1}] / a[0]
+
+i.e.
 
     be:    rho^{n+1} = rho^n + dt Pi^{n+1}
     cn:    rho^{n+1} = rho^n + dt (Pi^{n+1} + Pi^n) / 2
-    bdf2:  rho^{n+1} = (4 rho^n - rho^{n-1} + 2 dt Pi^{n+1}) / 3
+    bdf2:  rho^{n+1} = (4 rho^n - rho^{n-1} + 2 dt Pi^{n+1}) / 3   (constant dt)
+
+BDF2's first step is the shared start rule ``timeint.BDF2_START`` (backward Euler), the same
+as the fluid's and the solute's, so that a species and the collagen it feeds apply the same
+quadrature to the same source evaluations.
 
 Conservation: with the fluid balance stepped by the same scheme and the same source
 evaluations, int (rho0^c + rho0^f) dV changes only by the boundary flux
@@ -35,9 +44,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from reference.fem import timeint
 from reference.registry import Equation
 
-SCHEMES = ("be", "bdf2", "cn")
+SCHEMES = timeint.SCHEMES
 
 EQUATIONS = (
     Equation("massbalance1", "collagen mass balance d rho0^c/dt = Pi^c (be | bdf2 | cn)",
@@ -76,29 +86,40 @@ def michaelis_menten_collagen_source(*, rho_s, J, rho_cell, k_max, rho_s_m) -> n
 
 
 def collagen_step(rho0_c, *, Pi_c_new, dt: float, scheme: str = "be", Pi_c_old=None,
-                  rho0_c_older=None) -> np.ndarray:
-    """One step of d rho0^c/dt = Pi^c (see the module docstring for each scheme).
+                  rho0_c_older=None, step: int | None = None) -> np.ndarray:
+    """One step of d rho0^c/dt = Pi^c (``(massbalance1)``; formulas in the module docstring).
 
-    rho0_c : (...) kg/m^3, the state at t_n. Pi_c_new, Pi_c_old : (...) kg/m^3/s at t_{n+1}
-    and t_n (``cn``). rho0_c_older : the state at t_{n-1} (``bdf2``, constant dt).
+    Parameters
+    ----------
+    rho0_c : (...) kg/m^3, the state at t_n.
+    Pi_c_new, Pi_c_old : (...) kg/m^3/s at t_{n+1} and t_n (``Pi_c_old`` for ``cn`` only).
+    dt : float, s.
+    scheme : "be" | "bdf2" | "cn".
+    rho0_c_older : the state at t_{n-1} (``bdf2`` after its start, constant dt).
+    step : int, optional. The 1-based step number: the weights are then
+        ``timeint.weights(scheme, step)``, so ``bdf2`` step 1 is the shared start (BE) and
+        needs no ``rho0_c_older``. None: the scheme's own formula (``timeint.formula``).
+
     Raises ValueError for a negative or non-finite result (naming the first bad index).
     """
-    if scheme not in SCHEMES:
-        raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
+    w = timeint.formula(scheme) if step is None else timeint.weights(scheme, step)
     if not (np.isfinite(dt) and dt > 0):
         raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-    rho = np.asarray(rho0_c, dtype=float)
-    P1 = np.asarray(Pi_c_new, dtype=float)
-    if scheme == "be":
-        out = rho + dt * P1
-    elif scheme == "cn":
-        if Pi_c_old is None:
-            raise ValueError("scheme 'cn' needs Pi_c_old")
-        out = rho + 0.5 * dt * (P1 + np.asarray(Pi_c_old, dtype=float))
-    else:
-        if rho0_c_older is None:
-            raise ValueError("scheme 'bdf2' needs rho0_c_older")
-        out = (4.0 * rho - np.asarray(rho0_c_older, dtype=float) + 2.0 * dt * P1) / 3.0
+    return _apply(w, rho0_c, Pi_c_new=Pi_c_new, dt=dt, Pi_c_old=Pi_c_old,
+                  rho0_c_older=rho0_c_older)
+
+
+def _apply(w: timeint.StepWeights, rho0_c, *, Pi_c_new, dt: float, Pi_c_old,
+           rho0_c_older) -> np.ndarray:
+    """rho^{n+1} = [dt (theta Pi^{n+1} + (1 - theta) Pi^n) + h] / a[0], h the history."""
+    if w.uses_old_rate and Pi_c_old is None:
+        raise ValueError(f"scheme {w.scheme!r} needs Pi_c_old")
+    if w.uses_history and rho0_c_older is None:
+        raise ValueError(f"scheme {w.scheme!r} needs rho0_c_older")
+    rate = np.asarray(Pi_c_new, dtype=float)
+    if w.uses_old_rate:
+        rate = w.theta * rate + (1.0 - w.theta) * np.asarray(Pi_c_old, dtype=float)
+    out = (dt * rate + w.history(rho0_c, rho0_c_older)) / w.a[0]
     bad = ~np.isfinite(out) | (out < 0)
     if np.any(bad):
         idx = tuple(int(i) for i in np.unravel_index(int(np.flatnonzero(bad)[0]), out.shape))
@@ -109,17 +130,22 @@ def collagen_step(rho0_c, *, Pi_c_new, dt: float, scheme: str = "be", Pi_c_old=N
 
 def integrate_collagen(rho0_c0, source: Callable[[float], np.ndarray],
                        times: Sequence[float], *, scheme: str = "be") -> list[np.ndarray]:
-    """March d rho0^c/dt = source(t) through ``times``; "bdf2" starts with one "cn" step."""
-    times = np.asarray(times, dtype=float)
-    if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
-        raise ValueError("times must be an increasing 1-D array of at least two entries")
+    """March d rho0^c/dt = source(t) through ``times`` (``(massbalance1)``).
+
+    Step n uses ``timeint.weights(scheme, n)``: "bdf2" starts with the shared rule
+    ``timeint.BDF2_START`` (one backward-Euler step) and needs constant steps after it.
+    ``source(t)`` is called at t_{n+1} (and at t_n for CN steps).
+    """
+    timeint.formula(scheme)                      # ValueError naming the scheme
+    times = timeint.check_times(times)
     states = [np.asarray(rho0_c0, dtype=float)]
     for n in range(1, times.size):
         dt = times[n] - times[n - 1]
-        sch = "cn" if scheme == "bdf2" and n == 1 else scheme
-        states.append(collagen_step(states[-1], Pi_c_new=source(times[n]), dt=dt, scheme=sch,
-                                    Pi_c_old=source(times[n - 1]) if sch == "cn" else None,
-                                    rho0_c_older=states[-2] if sch == "bdf2" else None))
+        w = timeint.weights(scheme, n, dt=dt,
+                            dt_prev=times[n - 1] - times[n - 2] if n >= 2 else None)
+        states.append(_apply(w, states[-1], Pi_c_new=source(times[n]), dt=dt,
+                             Pi_c_old=source(times[n - 1]) if w.uses_old_rate else None,
+                             rho0_c_older=states[-2] if w.uses_history else None))
     return states
 
 

@@ -31,10 +31,16 @@ problem is the exact reduction of a laterally deformed column; 1 otherwise) and
 q_n = m . n the prescribed outward flux. Dirichlet rows: u = g (section ``curr-ref-mb``:
 rho^f = bath value on a bath boundary, current configuration).
 
-Time (``scheme``): "be" backward Euler (the paper), "bdf2" (started by one CN step),
-"cn" Crank-Nicolson; "steady" solves G(u) = 0. The residual and the consistent Jacobian
-(with h'' from :func:`fluid_stress_law`) are exposed over the explicit state vector by
-:class:`FluidStep` for Newton (``reference.fem.newton``), so a coupled solver can reuse them.
+Time (``scheme``): "be" backward Euler (the paper), "bdf2" (constant dt, started by one
+backward-Euler step, the shared start rule ``reference.fem.timeint.BDF2_START``), "cn"
+Crank-Nicolson; "steady" solves G(u) = 0. The step weights are those of
+``reference.fem.timeint`` (the one set every field uses)::
+
+    M (a[0] u + a[1] u_n + a[2] u_{n-1}) / dt = theta G(u, t_{n+1}) + (1 - theta) G(u_n, t_n)
+
+The residual and the consistent Jacobian (with h'' from :func:`fluid_stress_law`) are
+exposed over the explicit state vector by :class:`FluidStep` for Newton
+(``reference.fem.newton``), so a coupled solver can reuse them.
 
 Time derivative: du/dt is the derivative of the nodal values, i.e. the material derivative
 relative to the solid (fixed X) when the mesh nodes move with the solid (the coupled solver
@@ -60,13 +66,14 @@ import scipy.sparse as sp
 import skfem
 from skfem import BilinearForm, LinearForm
 
+from reference.fem import timeint
 from reference.fem.axes import from_batch
 from reference.fem.newton import NewtonError, NewtonResult, newton, residual_scale
 from reference.fem.spaces import check_geometry, measure_weight
 from reference.registry import Equation
 from reference.tensor import det, inv, transpose
 
-SCHEMES = ("be", "bdf2", "cn", "steady")
+SCHEMES = (*timeint.SCHEMES, "steady")
 
 EQUATIONS = (
     Equation("massbalcurr", "fluid mass balance, current configuration, Galerkin FE + Newton",
@@ -292,22 +299,39 @@ class MassBalance:
         return float(np.sum(self.mass_matrix() @ u))
 
     def step(self, u_old: np.ndarray, *, dt: float, t_new: float, scheme: str = "be",
-             u_older: np.ndarray | None = None) -> FluidStep:
-        """The nonlinear system of one time step (or the steady problem)."""
+             u_older: np.ndarray | None = None, step: int | None = None) -> FluidStep:
+        """The nonlinear system of one time step (or the steady problem).
+
+        ``step`` (1-based step number, optional): take the weights
+        ``timeint.weights(scheme, step)``, so "bdf2" step 1 is the shared start (backward
+        Euler) and needs no ``u_older``. None: the scheme's own formula
+        (``timeint.formula``), so "bdf2" needs ``u_older``.
+        """
         if scheme not in SCHEMES:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if scheme != "steady" and not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        if scheme == "bdf2" and u_older is None:
-            raise ValueError("scheme 'bdf2' needs u_older (start with one 'cn' step)")
-        G_old = self.rate(u_old, t_new - dt) if scheme == "cn" else None
-        return FluidStep(self, np.asarray(u_old, float), dt, t_new, scheme,
+        if scheme == "steady":
+            w = None
+        else:
+            w = timeint.formula(scheme) if step is None else timeint.weights(scheme, step)
+            if w.uses_history and u_older is None:
+                raise ValueError(f"scheme {scheme!r} needs u_older (its first step is one "
+                                 f"{timeint.BDF2_START!r} step: pass step=1)")
+        G_old = self.rate(u_old, t_new - dt) if w is not None and w.uses_old_rate else None
+        return FluidStep(self, np.asarray(u_old, float), dt, t_new,
+                         "steady" if w is None else w.scheme,
                          None if u_older is None else np.asarray(u_older, float), G_old)
 
 
 @dataclass
 class FluidStep:
     """Residual and Jacobian of one step over the explicit state ``u`` (new time level).
+
+    With the weights (a, theta) = ``timeint.formula(scheme)`` (``(massbalcurr)`` /
+    ``(massbalance1)`` discretised in time):
+
+    M (a[0] u + a[1] u_n + a[2] u_{n-1}) / dt - theta G(u, t_{n+1}) - (1 - theta) G(u_n, t_n)
 
     be:    M (u - u_n) / dt - G(u, t_{n+1})
     bdf2:  M (3/2 u - 2 u_n + 1/2 u_{n-1}) / dt - G(u, t_{n+1})
@@ -324,17 +348,23 @@ class FluidStep:
     u_older: np.ndarray | None = None
     G_old: np.ndarray | None = None
 
+    @property
+    def weights(self) -> timeint.StepWeights | None:
+        """The step weights of ``scheme`` (None for "steady")."""
+        return None if self.scheme == "steady" else timeint.formula(self.scheme)
+
     def residual(self, u: np.ndarray) -> np.ndarray:
         P, M = self.problem, self.problem.mass_matrix()
         G = P.rate(u, self.t)
-        if self.scheme == "steady":
+        w = self.weights
+        if w is None:
             R = -G
-        elif self.scheme == "be":
-            R = M @ (u - self.u_old) / self.dt - G
-        elif self.scheme == "bdf2":
-            R = M @ (1.5 * u - 2.0 * self.u_old + 0.5 * self.u_older) / self.dt - G
         else:
-            R = M @ (u - self.u_old) / self.dt - 0.5 * (G + self.G_old)
+            if w.uses_old_rate:
+                if self.G_old is None:
+                    raise ValueError(f"scheme {w.scheme!r} needs G_old (the rate at t_n)")
+                G = w.theta * G + (1.0 - w.theta) * self.G_old
+            R = M @ w.difference(u, self.u_old, self.u_older) / self.dt - G
         d = P.dirichlet_dofs
         if d.size:
             R[d] = u[d] - P.dirichlet(self.t)
@@ -343,9 +373,8 @@ class FluidStep:
     def jacobian(self, u: np.ndarray):
         P, M = self.problem, self.problem.mass_matrix()
         dG = P.rate_jacobian(u, self.t)
-        c = {"steady": 0.0, "be": 1.0, "bdf2": 1.5, "cn": 1.0}[self.scheme]
-        theta = 0.5 if self.scheme == "cn" else 1.0
-        Jm = (c / self.dt) * M - theta * dG if c else -dG
+        w = self.weights
+        Jm = -dG if w is None else (w.a[0] / self.dt) * M - w.theta * dG
         d = P.dirichlet_dofs
         if d.size:
             Jm = Jm.tolil()
@@ -394,25 +423,26 @@ def check_concentration(u: np.ndarray, basis, *, step: int, t: float, name: str 
 
 def march(problem: MassBalance, u0: np.ndarray, times, *, scheme: str = "be",
           rtol: float = 1e-12) -> FluidRun:
-    """Integrate from ``u0`` at times[0] through ``times``; "bdf2" starts with one
-    Crank-Nicolson step (local error O(dt^3), so the start keeps the global order 2).
+    """Integrate from ``u0`` at times[0] through ``times`` (``(massbalcurr)`` /
+    ``(massbalance1)``).
 
+    Step n uses ``timeint.weights(scheme, n)``: "bdf2" starts with the shared rule
+    ``timeint.BDF2_START``, one backward-Euler step (its local error O(dt^2) enters once, so
+    the global order stays 2), and needs a constant time step after it (ValueError).
     Every converged state is checked (:func:`check_concentration`)."""
-    times = np.asarray(times, dtype=float)
-    if times.ndim != 1 or times.size < 2 or np.any(np.diff(times) <= 0):
-        raise ValueError("times must be an increasing 1-D array of at least two entries")
+    times = timeint.check_times(times)
     if scheme == "steady":
         raise ValueError("march needs a time scheme; use steady_state for 'steady'")
+    timeint.formula(scheme)                      # ValueError naming the scheme
     states = [np.array(u0, dtype=float)]
     records = []
     check_concentration(states[0], problem.basis, step=0, t=times[0])
     for n in range(1, times.size):
         dt = times[n] - times[n - 1]
-        sch = "cn" if (scheme == "bdf2" and n == 1) else scheme
-        if sch == "bdf2" and not np.isclose(dt, times[n - 1] - times[n - 2], rtol=1e-9):
-            raise ValueError("bdf2 here needs a constant time step")
-        st = problem.step(states[-1], dt=dt, t_new=times[n], scheme=sch,
-                          u_older=states[-2] if sch == "bdf2" else None)
+        w = timeint.weights(scheme, n, dt=dt,
+                            dt_prev=times[n - 1] - times[n - 2] if n >= 2 else None)
+        st = problem.step(states[-1], dt=dt, t_new=times[n], scheme=w.scheme,
+                          u_older=states[-2] if w.uses_history else None)
         try:
             res = st.solve(states[-1], rtol=rtol)
         except NewtonError as exc:

@@ -50,9 +50,12 @@ other cells raise ValueError). For P1/Q1 the trace of the Hessian vanishes ident
 so in Cartesian coordinates the diffusive SUPG term vanishes elementwise for constant D; in
 the axisymmetric geometry div[D grad rho] keeps D (d rho/dr)/r, which does not vanish.
 
-Time: steady, backward Euler ("be", as in the paper) or BDF2 ("bdf2", started by one BE
-step). With v = 0 the material derivative is d/dt at fixed x; ``div_v`` is accepted as data
-(the mesh is the current configuration).
+Time: steady, backward Euler ("be", as in the paper) or BDF2 ("bdf2", constant dt, started
+by one BE step: the shared start rule ``reference.fem.timeint.BDF2_START`` of every field).
+The step weights are those of ``reference.fem.timeint``: drho/dt ~ (a[0] rho^{n+1} - h)/dt
+with the history h = -(a[1] rho^n + a[2] rho^{n-1}), and theta = 1 (both schemes are
+implicit in the rate). With v = 0 the material derivative is d/dt at fixed x; ``div_v`` is
+accepted as data (the mesh is the current configuration).
 
 Symbols -> names: rho^s -> ``rho_s`` (kg/m^3), rho^f -> ``rho_f`` (kg/m^3), m^f -> ``m_f``
 (kg/m^2/s), D-bar^s -> ``D`` (m^2/s, isotropic or tensor), h -> ``neumann`` data, v -> ``div_v`` (1/s), pi^s -> ``source``
@@ -67,13 +70,14 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from reference.fem import timeint
 from reference.fem.newton import NewtonResult, newton, residual_scale
 from reference.fem.spaces import check_geometry, measure_weight
 from reference.registry import Equation
 from reference.transport import supg
 
 FORMS = ("standard", "original")
-SCHEMES = ("be", "bdf2")
+SCHEMES = ("be", "bdf2")   # the subset of timeint.SCHEMES with theta = 1 (implicit rate)
 
 # --------------------------------------------------------------------------- data
 
@@ -651,7 +655,10 @@ class SoluteProblem:
 
     def march(self, u0: np.ndarray, *, t0: float, dt: float, n_steps: int,
               scheme: str = "be", record: bool = False) -> March:
-        """Advance n_steps of size dt by backward Euler or BDF2 (first step BE).
+        """Advance n_steps of size dt by backward Euler or BDF2 (``(stabilizedmassbal)``).
+
+        Step n uses ``timeint.weights(scheme, n)``: BDF2's first step is the shared start
+        rule ``timeint.BDF2_START`` (backward Euler), as for the fluid and the collagen.
 
         Returns a :class:`March` with the final state, (``record``) every state, and at
         every t_n the total mass m_n = int rho dOmega, the cumulative converted mass
@@ -660,7 +667,8 @@ class SoluteProblem:
         Bookkeeping: with w = 1 every diffusive and SUPG term drops out of the weak form
         (grad 1 = 0), so the scheme's own quadrature of the sources is exact: BE
         m_n - m_{n-1} = dt S_n, BDF2 (3/2)(m_n - m_{n-1}) - (1/2)(m_{n-1} - m_{n-2}) = dt S_n,
-        i.e. the increment c_n = (dt S_n + c_{n-1} / 2) / (3/2), started by the BE step.
+        i.e. the increment c_n = (dt S_n + c_{n-1} / 2) / (3/2), started by the BE step
+        (``timeint.increment``: a[0] c_n - a[2] c_{n-1} = dt S_n).
         S_n = int (pi^s + f)(t_n) (converted) + int_Gamma_h h(t_n) (inflow). For the
         original form with a . n = 0 and no Dirichlet data, m_N - m_0 = converted_N +
         inflow_N to solver tolerance (tests/transport/test_solute_solver.py).
@@ -677,10 +685,11 @@ class SoluteProblem:
         c_prev = (0.0, 0.0)
         for n in range(1, n_steps + 1):
             t = t0 + n * dt
-            if scheme == "be" or u_prev is None:
-                alpha0, hist = 1.0, u
-            else:
-                alpha0, hist = 1.5, 2.0 * u - 0.5 * u_prev
+            w = timeint.weights(scheme, n)
+            if w.uses_old_rate:   # only a changed start rule could give one (e.g. "cn")
+                raise ValueError(f"scheme {scheme!r}: step {n} would be {w.scheme!r}; the "
+                                 f"solute steps are implicit (theta = 1) only")
+            alpha0, hist = w.a[0], w.history(u, u_prev if w.uses_history else None)
             res = self.solve_level(u, t, alpha0, hist, dt)
             self.check(res.x, n, t)
             u_prev, u = u, res.x
@@ -692,10 +701,8 @@ class SoluteProblem:
             pi = self.source(self.space.interpolate(u)[0])[0]
             f = 0.0 if self.forcing is None else self.forcing(t)
             rates = (dt * self.space.integrate(pi + f), dt * self.boundary_inflow(t))
-            if alpha0 == 1.0:
-                c_prev = rates
-            else:       # BDF2: the increment of its own discrete mass balance
-                c_prev = tuple((r + 0.5 * c) / 1.5 for r, c in zip(rates, c_prev))
+            # the increment of the scheme's own discrete mass balance (BE: c = dt S exactly)
+            c_prev = tuple(timeint.increment(w, r, c) for r, c in zip(rates, c_prev))
             out.converted.append(out.converted[-1] + c_prev[0])
             out.inflow.append(out.inflow[-1] + c_prev[1])
         out.u = u

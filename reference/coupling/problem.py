@@ -1,0 +1,634 @@
+"""The coupled mechanics-fluid problem on the reference domain: residual and block Jacobian.
+
+Unknowns (all on Omega_0, the same mesh and the same Lagrange order k):
+
+- ``u``: displacement (vector Q_k), quasi-static ``(linearmombalance)`` summed over c, f
+  with ``(qrelation)`` (``reference.mechanics``): DIV[P^c + P^f] + b0 = 0;
+- ``rho0_f``: reference fluid concentration (scalar Q_k), ``(massbalance1)`` for iota = f,
+  d rho0^f/dt = Pi^f - DIV M^f, with the flux of ``(fluidflux)`` (gravity dropped,
+  mu^f = e^f in the saturated state, ideal fluid P^f = J p F^-T, Piola identity):
+  M^f = J F^-1 (D^f F F^T) F^-T GRAD p = D^f J GRAD p for the isotropic mobility of
+  Table ``parameters`` (register R11);
+- ``p``: the fluid stress that drives the flux (scalar Q_k, Pa, tension positive), the L2
+  projection of the pointwise stress p^ of the coupling bound (``TissueModel.fluid_pressure``:
+  upper bound p^ = h(J^*) of ``(Pf)`` with ``(cavitation)``, J^* = theta rho0_sat / rho0^f;
+  lower bound p^ = tr(sigma^c)/3 of ``(equalpr)``, reading LB-a). This is the paper's "mixed
+  methods ... for stress gradient driven fluxes" (section ``numericalimplementation``): a
+  stress lives at quadrature points and must be made continuous before GRAD acts on it.
+
+Why the reference configuration (not rho^f on Omega_t): the reference form conserves mass
+exactly, needs neither a moving mesh nor div v, and register R60 shows the two agree to
+discretisation error when the bath is imposed consistently. The bath of section
+``curr-ref-mb`` (rho^f = rho_bath on the current boundary) is imposed on ``p``: on the
+compressive branch h is invertible, so rho^f = rho_bath  <=>  p = h(rho0_sat / rho_bath)
+(= 0 for a bath at the saturation concentration, the paper's constriction); a reference
+bath rho0^f = const (section ``pinching``'s "unbounded flow", R60) is a Dirichlet
+condition on ``rho0_f`` instead.
+
+Weak forms (w scalar test functions, v vector test functions, dV = dX or R dR dZ):
+
+    R_u   = int P(Fbar; rho0^f) : dF[v] dV - int b0 . v dV - int T0 . v dA
+    R_rho = int (d rho0^f/dt - Pi^f - f) w dV - int D^f J GRAD p . GRAD w dV + int q_N w dA
+    R_p   = int (p - p^(Fbar, rho0^f)) w dV
+
+d rho0^f/dt from ``reference.fem.timeint`` (BE as in the paper, BDF2 with its BE start);
+f an optional given forcing (manufactured solutions); q_N = M^f . N a given outward flux.
+Dirichlet rows follow the one rule of ``reference.fem.field``.
+
+Jacobian: every block is derived here by hand from the pointwise laws and their tangents
+(``TissueModel.tangent``, ``fluid_content_derivative``, ``fluid_pressure``) and the F-bar
+kinematics, and tested against central differences of the coupled residual
+(``tests/coupling/test_jacobian.py``, with a dropped block as negative control):
+
+    dR_u/du      the mechanics tangent (``reference.mechanics.fbar``)
+    dR_u/drho    sum_p dS_p/dc_q : B_p N_q,  dS from dP/drho0^f through the F-bar stress
+    dR_rho/du    -int D^f (dJ/du) GRAD p . GRAD w,  dJ = J F^-T : dF
+    dR_rho/drho  int (a_0/dt - dPi/drho) N w
+    dR_rho/dp    -int D^f J GRAD N . GRAD w
+    dR_p/du      -int (dp^/dFbar : dFbar/du) w
+    dR_p/drho    -int dp^/drho N w
+    dR_p/dp      int N w
+
+with dFbar = phi (dF - F (F^-T : dF)/3) + Fbar/(3 theta) Pm[J F^-T : dF] (``fbar``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.sparse as sp
+
+from reference.coupling.state import BlockLayout
+from reference.fem.assembly import SparsityPattern
+from reference.fem.field import DirichletRows, StepContext
+from reference.fem.mechanics_assembly import MechanicsAssembler
+from reference.fem.timeint import weights
+from reference.mechanics.fbar import FORMULATIONS, element_stress_and_tangent
+from reference.mechanics.kinematics import unit_cell_axes
+from reference.mechanics.tissue import QuadratureFields, TissueModel
+from reference.registry import Equation
+from reference.tensor import inv, transpose
+
+NAMES = ("u", "rho0_f", "p")
+NETWORK_BULK_MODULUS = 1.947e4    # Pa, the WLC network's small-strain bulk modulus (R1)
+
+EQUATIONS = (
+    Equation("massbalance1", "coupled fluid balance on Omega_0, M^f = D^f J GRAD p",
+             "problem.CoupledProblem.residual", reading="R11"),
+    Equation("fluidflux", "driving fluid stress p: L2 projection of the bound's pointwise "
+             "stress (mixed method)", "problem.CoupledProblem.residual", reading="R14"),
+    Equation("linearmombalance", "coupled momentum balance with P(Fbar; rho0^f)",
+             "problem.CoupledProblem.residual", reading="R13"),
+)
+
+
+class CoupledStateError(ValueError):
+    """An inadmissible coupled state (inverted element, non-positive concentration),
+    naming the field and the element."""
+
+    def __init__(self, message: str, *, field: str, element: int):
+        super().__init__(message)
+        self.field, self.element = field, element
+
+
+@dataclass(frozen=True)
+class Constraint:
+    """x = value(X, t) for the dofs of block ``field`` (component ``component`` of u)
+    whose locations satisfy ``where``.
+
+    where : X (dim, n) -> bool (n,); value : float or (X (dim, n), t) -> (n,).
+    """
+
+    field: str
+    where: Callable[[np.ndarray], np.ndarray]
+    value: float | Callable[[np.ndarray, float], np.ndarray] = 0.0
+    component: int = 0
+
+
+@dataclass(frozen=True)
+class Load:
+    """Dead traction T0(X) g(t) (Pa, per unit reference area) on the boundary facets whose
+    midpoints satisfy ``where``; value : X (dim, ...) -> (dim, ...)."""
+
+    where: Callable[[np.ndarray], np.ndarray]
+    value: Callable[[np.ndarray], np.ndarray]
+    time: Callable[[float], float] = lambda t: 1.0
+
+
+def _at_points(value, X: np.ndarray, name: str) -> np.ndarray:
+    out = np.asarray(value(X) if callable(value) else value, dtype=float)
+    out = np.broadcast_to(out, X.shape[1:]).copy()
+    if not np.all(np.isfinite(out)) or np.any(out <= 0.0):
+        e = int(np.argwhere(~(np.isfinite(out) & (out > 0)))[0][0])
+        raise ValueError(f"field {name!r} must be finite and > 0 (element {e})")
+    return out
+
+
+@dataclass
+class CoupledProblem:
+    """The coupled problem of the module docstring on one mesh.
+
+    Parameters
+    ----------
+    mesh : skfem.MeshQuad (``geometry="axisymmetric"``, (R, Z)) or MeshHex (``"3d"``).
+    order : 1 (Q1) or 2 (Q2), every field.
+    model : :class:`reference.mechanics.TissueModel` (``fluid`` "upper" or "lower").
+    D_f : fluid mobility, s (Table ``parameters``: 1e-14).
+    fields : rho0_c, rho0_c_ini, rho0_f_sat (kg/m^3): float, callable of X, or (e, q).
+    constraints : list of :class:`Constraint` (fields "u", "rho0_f", "p").
+    loads : list of :class:`Load` (tractions on the momentum balance).
+    body_force : (X, t) -> (dim, e, q), N/m^3 per reference volume, optional.
+    fluid_forcing : (X, t) -> (e, q), kg/m^3/s, optional (manufactured solutions).
+    fluid_source : (rho0_f (e, q), X, t) -> (Pi^f, dPi^f/drho0^f), optional.
+    formulation : "fbar" (default) or "plain".
+    """
+
+    mesh: Any
+    geometry: str
+    order: int
+    model: TissueModel
+    D_f: float
+    fields: dict = field(default_factory=dict)
+    constraints: list = field(default_factory=list)
+    loads: list = field(default_factory=list)
+    body_force: Callable | None = None
+    fluid_forcing: Callable | None = None
+    fluid_source: Callable | None = None
+    axes: Any = "cylindrical"
+    formulation: str = "fbar"
+    intorder: int | None = None
+
+    def __post_init__(self):
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f"formulation must be one of {FORMULATIONS}, "
+                             f"got {self.formulation!r}")
+        if self.model.fluid not in ("upper", "lower"):
+            raise ValueError(f"model.fluid must be 'upper' or 'lower' for the coupled "
+                             f"problem, got {self.model.fluid!r}")
+        if not (np.isfinite(self.D_f) and self.D_f > 0):
+            raise ValueError(f"D_f must be finite and > 0, got {self.D_f!r}")
+        unknown = set(self.fields) - {"rho0_c", "rho0_c_ini", "rho0_f_sat"}
+        if unknown:
+            raise ValueError(f"unknown fields {sorted(unknown)}; the coupled problem takes "
+                             f"rho0_c, rho0_c_ini, rho0_f_sat (rho0_f is an unknown)")
+        missing = {"rho0_c", "rho0_f_sat"} - set(self.fields)
+        if missing:
+            raise ValueError(f"missing fields {sorted(missing)}")
+        a = self.asm = MechanicsAssembler(self.mesh, self.geometry, self.order,
+                                          intorder=self.intorder,
+                                          fbar=(self.formulation == "fbar"))
+        self.dim, self.n_scalar = a.dim, a.basis.N
+        self.layout = BlockLayout(NAMES, (a.n_dofs, a.basis.N, a.basis.N))
+        self.names = NAMES
+        X = a.X
+        self._c = _at_points(self.fields["rho0_c"], X, "rho0_c")
+        self._c_ini = _at_points(self.fields.get("rho0_c_ini", self._c), X, "rho0_c_ini")
+        self._f_sat = _at_points(self.fields["rho0_f_sat"], X, "rho0_f_sat")
+        if isinstance(self.axes, str):
+            self._axes = unit_cell_axes(X, self.geometry, self.axes)
+        else:
+            self._axes = np.broadcast_to(np.asarray(self.axes, float), X.shape[1:] + (3, 3))
+        self.sdofs = a.basis.element_dofs.T                    # (e, a) scalar dofs
+        self.edofs = {"u": a.edofs, "rho0_f": self.sdofs + self.layout.offsets["rho0_f"],
+                      "p": self.sdofs + self.layout.offsets["p"]}
+        self._setup_constraints()
+        self._loads = [(self._traction_vector(ld), ld.time) for ld in self.loads]
+        L = float(np.max(np.ptp(self.mesh.p, axis=1)))
+        self.resolution = {"u": 1e-9 * L, "rho0_f": 1e-9 * float(np.mean(self._f_sat)),
+                           "p": 1e-6 * NETWORK_BULK_MODULUS}
+        """The resolution c_b of each unknown (m, kg/m^3, Pa): 1 nm per m of the domain,
+        1 ppb of the saturation concentration, the stress of a 1 ppm volume strain of the
+        network (bulk modulus 1.947e4 Pa, register R1)."""
+        self._patterns: dict = {}
+        self._k: dict[str, float] = {}
+
+    # ------------------------------------------------------------------ data
+    def _setup_constraints(self) -> None:
+        self._cons: dict[str, list] = {n: [] for n in NAMES}
+        locs = self.asm.basis.doflocs
+        for c in self.constraints:
+            if c.field not in NAMES:
+                raise ValueError(f"constraint field must be one of {NAMES}, got {c.field!r}")
+            sel = np.flatnonzero(np.asarray(c.where(locs), dtype=bool))
+            if sel.size == 0:
+                raise ValueError(f"constraint on {c.field!r} (component {c.component}) "
+                                 f"selects no dof")
+            if c.field == "u":
+                if not 0 <= c.component < self.dim:
+                    raise ValueError(f"u component must be in [0, {self.dim}), "
+                                     f"got {c.component}")
+                local = self.dim * sel + c.component
+            else:
+                local = sel
+            self._cons[c.field].append((local, locs[:, sel], c.value))
+        self.constrained = {}
+        for n in NAMES:
+            d = (np.unique(np.concatenate([loc for loc, _, _ in self._cons[n]]))
+                 if self._cons[n] else np.zeros(0, dtype=int))
+            self.constrained[n] = d
+
+    def dirichlet_values(self, name: str, t: float) -> np.ndarray:
+        """g(t) on the constrained dofs of block ``name`` (sorted as ``constrained[name]``);
+        a dof named by several constraints takes the last."""
+        d = self.constrained[name]
+        out = np.zeros(d.size)
+        for local, x, value in self._cons[name]:
+            v = value(x, t) if callable(value) else np.full(local.size, float(value))
+            out[np.searchsorted(d, local)] = np.broadcast_to(np.asarray(v, float), local.shape)
+        return out
+
+    def _traction_vector(self, ld: Load) -> np.ndarray:
+        import skfem
+
+        facets = self.mesh.facets_satisfying(ld.where, boundaries_only=True)
+        if len(facets) == 0:
+            raise ValueError("Load 'where' selects no boundary facet")
+        fb = skfem.FacetBasis(self.mesh, skfem.ElementVector(self.asm.basis.elem),
+                              facets=facets, intorder=self.asm.intorder)
+        axi = self.geometry == "axisymmetric"
+
+        @skfem.LinearForm
+        def load(v, w):
+            return (np.einsum("i...,i...->...", ld.value(w.x), np.asarray(v))
+                    * (w.x[0] if axi else 1.0))
+        return load.assemble(fb)
+
+    def quadrature_fields(self, rho_q: np.ndarray, sl=slice(None)) -> QuadratureFields:
+        return QuadratureFields(rho0_c=self._c[sl], rho0_c_ini=self._c_ini[sl],
+                                rho0_f=rho_q, rho0_f_sat=self._f_sat[sl],
+                                axes=self._axes[sl])
+
+    def initial_state(self, *, rho0_f, p=0.0, u=None) -> np.ndarray:
+        """A state vector from nodal values (arrays) or callables of X / constants."""
+        X = self.asm.basis.doflocs
+
+        def nodal(v, n):
+            return np.broadcast_to(np.asarray(v(X) if callable(v) else v, float), (n,)).copy()
+        uu = np.zeros(self.layout.sizes[0]) if u is None else nodal(u, self.layout.sizes[0])
+        return self.layout.join({"u": uu, "rho0_f": nodal(rho0_f, self.n_scalar),
+                                 "p": nodal(p, self.n_scalar)})
+
+    # ------------------------------------------------------------------ element terms
+    def _kinematics(self, u, sl):
+        a = self.asm
+        F = a.deformation_gradient(u, sl)
+        J = np.linalg.det(F)
+        if np.any(~np.isfinite(J)) or np.any(J <= 0.0):
+            e = sl.start + int(np.argwhere(~(J > 0))[0][0])
+            raise CoupledStateError(f"element {e} inverted (det F = {np.nanmin(J):.3e})",
+                                    field="u", element=e)
+        if a.Pm is None:
+            return F, J, J, np.ones_like(J), F
+        theta = np.einsum("epq,eq->ep", a.Pm[sl], J)
+        if np.any(theta <= 0.0):
+            e = sl.start + int(np.argwhere(theta <= 0)[0][0])
+            raise CoupledStateError(f"element {e}: projected dilatation <= 0",
+                                    field="u", element=e)
+        phi = np.cbrt(theta / J)
+        return F, J, theta, phi, phi[..., None, None] * F
+
+    def _element(self, x, ctx: StepContext, sl, want: set, jac: set):
+        """Element residuals (e, m) of the blocks in ``want`` and element matrices
+        {(row, col): (e, m, n)} of the pairs in ``jac``."""
+        a = self.asm
+        parts = self.layout.split(x)
+        N, G, w = a.N[sl], a.G[sl], a.w[sl]
+        rho_e = parts["rho0_f"][self.sdofs[sl]]
+        p_e = parts["p"][self.sdofs[sl]]
+        rho_q = np.einsum("eqa,ea->eq", N, rho_e)
+        if np.any(~np.isfinite(rho_q)) or np.any(rho_q <= 0.0):
+            e = sl.start + int(np.argwhere(~(rho_q > 0))[0][0])
+            raise CoupledStateError(f"rho0_f <= 0 in element {e} "
+                                    f"(min {np.nanmin(rho_q):.4g} kg/m^3)",
+                                    field="rho0_f", element=e)
+        F, J, theta, phi, Fb = self._kinematics(parts["u"], sl)
+        fields = self.quadrature_fields(rho_q, sl)
+        B = a.B(sl) if ("u" in want or any("u" in k for k in jac)) else None
+        res, mats = {}, {}
+        m9 = transpose(inv(F)).reshape(F.shape[:2] + (9,))
+        mB = None if B is None else np.einsum("eqx,eqxm->eqm", m9, B)    # F^-T : dF
+
+        if "u" in want or ("u", "u") in jac:
+            S, T = element_stress_and_tangent(F, w, self.model, fields,
+                                              Pm=None if a.Pm is None else a.Pm[sl],
+                                              tangent=("u", "u") in jac)
+            if "u" in want:
+                res["u"] = np.einsum("eqx,eqxm->em", S.reshape(S.shape[:2] + (9,)), B)
+                if self.body_force is not None:
+                    b0 = np.asarray(self.body_force(a.X[:, sl], ctx.t), float)
+                    res["u"] -= np.einsum("ieq,eqa,eq->eai", b0, N, w).reshape(w.shape[0], -1)
+            if ("u", "u") in jac:
+                mats["u", "u"] = a.element_matrices(sl, T)
+        if ("u", "rho0_f") in jac:
+            Q = self.model.fluid_content_derivative(Fb, fields).reshape(F.shape[:2] + (9,))
+            if a.Pm is None:
+                mats["u", "rho0_f"] = np.einsum("eq,eqx,eqxm,eqb->emb", w, Q, B, N)
+            else:
+                ds = w * np.einsum("eqx,eqx->eq", Q, Fb.reshape(Q.shape)) / 3.0
+                T1 = (w * phi)[..., None] * Q - ds[..., None] * m9
+                K = np.einsum("eqx,eqxm,eqb->emb", T1, B, N)
+                coef = np.einsum("eqp,eq,eqb->epb", a.Pm[sl], ds / theta, N)
+                mats["u", "rho0_f"] = K + np.einsum("ep,epm,epb->emb", J, mB, coef)
+
+        need_fluid = "rho0_f" in want or any(k[0] == "rho0_f" for k in jac)
+        if need_fluid:
+            gp = np.einsum("eqad,ea->eqd", G, p_e)                       # GRAD p
+            DJ = self.D_f * J
+            if "rho0_f" in want:
+                sw = weights(ctx.scheme, ctx.step)
+                hist = [h for h in ctx.history[:len(sw.a) - 1]]
+                rate = sw.a[0] * rho_q
+                for coeff, xh in zip(sw.a[1:], hist):
+                    rate = rate + coeff * np.einsum(
+                        "eqa,ea->eq", N, self.layout.split(xh)["rho0_f"][self.sdofs[sl]])
+                rate = rate / ctx.dt
+                src = np.zeros_like(rho_q)
+                if self.fluid_source is not None:
+                    src = self.fluid_source(rho_q, a.X[:, sl], ctx.t)[0]
+                if self.fluid_forcing is not None:
+                    src = src + np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
+                res["rho0_f"] = (np.einsum("eq,eqa->ea", w * (rate - src), N)
+                                 - np.einsum("eq,eqd,eqad->ea", w * DJ, gp, G))
+            if ("rho0_f", "u") in jac:
+                gG = np.einsum("eqd,eqad->eqa", gp, G)
+                mats["rho0_f", "u"] = -np.einsum("eq,eqa,eqm->eam", w * DJ, gG, mB)
+            if ("rho0_f", "rho0_f") in jac:
+                sw = weights(ctx.scheme, ctx.step)
+                c = np.full_like(rho_q, sw.a[0] / ctx.dt)
+                if self.fluid_source is not None:
+                    c = c - self.fluid_source(rho_q, a.X[:, sl], ctx.t)[1]
+                mats["rho0_f", "rho0_f"] = np.einsum("eq,eqa,eqb->eab", w * c, N, N)
+            if ("rho0_f", "p") in jac:
+                mats["rho0_f", "p"] = -np.einsum("eq,eqad,eqbd->eab", w * DJ, G, G)
+
+        need_p = "p" in want or any(k[0] == "p" for k in jac)
+        if need_p:
+            ph, dph_dF, dph_drho = self.model.fluid_pressure(Fb, fields)
+            if "p" in want:
+                p_q = np.einsum("eqa,ea->eq", N, p_e)
+                res["p"] = np.einsum("eq,eqa->ea", w * (p_q - ph), N)
+            if ("p", "p") in jac:
+                mats["p", "p"] = np.einsum("eq,eqa,eqb->eab", w, N, N)
+            if ("p", "rho0_f") in jac:
+                mats["p", "rho0_f"] = -np.einsum("eq,eqa,eqb->eab", w * dph_drho, N, N)
+            if ("p", "u") in jac:
+                g9 = dph_dF.reshape(F.shape[:2] + (9,))
+                gB = np.einsum("eqx,eqxm->eqm", g9, B)
+                if a.Pm is None:
+                    dph = gB
+                else:
+                    gF = np.einsum("eqx,eqx->eq", g9, F.reshape(g9.shape))
+                    gFb = np.einsum("eqx,eqx->eq", g9, Fb.reshape(g9.shape))
+                    dth = np.einsum("eqr,er,erm->eqm", a.Pm[sl], J, mB)
+                    dph = (phi[..., None] * (gB - gF[..., None] * mB / 3.0)
+                           + (gFb / (3.0 * theta))[..., None] * dth)
+                mats["p", "u"] = -np.einsum("eq,eqa,eqm->eam", w, N, dph)
+        return res, mats
+
+    # ------------------------------------------------------------------ global
+    def _scatter(self, name: str, Re_chunks) -> np.ndarray:
+        n = self.layout.sizes[NAMES.index(name)]
+        local = self.edofs[name] - self.layout.offsets[name]
+        out = np.zeros(n)
+        for sl, Re in Re_chunks:
+            np.add.at(out, local[sl], Re)
+        return out
+
+    def _loads_at(self, t: float) -> np.ndarray:
+        f = np.zeros(self.layout.sizes[0])
+        for vec, g in self._loads:
+            f += float(g(t)) * vec
+        return f
+
+    def residual(self, x: np.ndarray, ctx: StepContext,
+                 blocks: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
+        """{name: R_name} for the blocks asked for (all by default), Dirichlet rows
+        k_b (x_d - g_d(t)). Raises :class:`CoupledStateError` on an inadmissible state."""
+        blocks = tuple(blocks or NAMES)
+        acc = {b: [] for b in blocks}
+        for sl in self.asm.chunks():
+            res, _ = self._element(x, ctx, sl, set(blocks), set())
+            for b in blocks:
+                acc[b].append((sl, res[b]))
+        parts = self.layout.split(x)
+        out = {}
+        for b in blocks:
+            R = self._scatter(b, acc[b])
+            if b == "u" and self._loads:
+                R -= self._loads_at(ctx.t)
+            d = self.constrained[b]
+            if d.size:
+                R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d] - self.dirichlet_values(b, ctx.t))
+            out[b] = R
+        return out
+
+    def residual_scales(self, x: np.ndarray, ctx: StepContext) -> dict[str, float]:
+        """A force scale per block at state ``x``: the sum of the norms of the terms whose
+        difference is the residual (u: int S : B, body force and loads; rho0_f: storage,
+        sources and flux terms; p: int p w and int p^ w) over the free rows, plus
+        k_b (|x_d| + |g_d|) over the Dirichlet rows. The coupled solvers measure each
+        block's residual relative to it. Floor: || K_bb c_b 1 || over the free rows, the
+        residual of a change of the unknown by its resolution c_b (:attr:`resolution`),
+        so that a block at rest (p = 0 before any load) is not measured against zero."""
+        out = {}
+        for b in NAMES:
+            terms = {t: [] for t in range(3)}
+            for sl in self.asm.chunks():
+                for t, Re in enumerate(self._element_terms(x, ctx, sl, b)):
+                    terms[t].append((sl, Re))
+            free = np.ones(self.layout.sizes[NAMES.index(b)], dtype=bool)
+            free[self.constrained[b]] = False
+            total = 0.0
+            for t in range(3):
+                if terms[t]:
+                    v = self._scatter(b, terms[t])
+                    if b == "u" and t == 1 and self._loads:
+                        v = v + self._loads_at(ctx.t)
+                    total += float(np.linalg.norm(v[free]))
+            d = self.constrained[b]
+            if d.size:                  # the Dirichlet rows k_b (x_d - g_d): both terms
+                k = self.dirichlet_scale(b, ctx)
+                total += k * (np.linalg.norm(self.layout.split(x)[b][d])
+                              + np.linalg.norm(self.dirichlet_values(b, ctx.t)))
+            K = self.jacobian(x, ctx, (b,), (b,))
+            floor = float(np.linalg.norm((K @ np.full(K.shape[1], self.resolution[b]))[free]))
+            out[b] = max(total, floor, np.finfo(float).tiny)
+        return out
+
+    def _element_terms(self, x, ctx, sl, b):
+        """The separate terms of block b's element residual (see :meth:`residual_scales`)."""
+        res, _ = self._element(x, ctx, sl, {b}, set())
+        a = self.asm
+        if b == "u":
+            body = (np.zeros_like(res["u"]) if self.body_force is None else
+                    np.einsum("ieq,eqa,eq->eai", np.asarray(self.body_force(a.X[:, sl], ctx.t)),
+                              a.N[sl], a.w[sl]).reshape(res["u"].shape))
+            return [res["u"] + body, body]
+        parts = self.layout.split(x)
+        N, w = a.N[sl], a.w[sl]
+        if b == "p":
+            p_q = np.einsum("eqa,ea->eq", N, parts["p"][self.sdofs[sl]])
+            Mp = np.einsum("eq,eqa->ea", w * p_q, N)
+            return [Mp, Mp - res["p"]]
+        G = a.G[sl]
+        F = a.deformation_gradient(parts["u"], sl)
+        gp = np.einsum("eqad,ea->eqd", G, parts["p"][self.sdofs[sl]])
+        flux = np.einsum("eq,eqd,eqad->ea", w * self.D_f * np.linalg.det(F), gp, G)
+        return [res["rho0_f"] + flux, flux]
+
+    def dirichlet_scale(self, name: str, ctx: StepContext) -> float:
+        """k_b of ``reference.fem.field``: mean |diagonal| of block b's Jacobian, computed
+        once (at the first call) from the state at rest with rho0_f = rho0_f_sat."""
+        if name not in self._k:
+            x0 = self.initial_state(rho0_f=float(np.mean(self._f_sat)))
+            K = self._assemble(x0, ctx, ((name, name),), raw=True)
+            self._k[name] = float(np.mean(np.abs(K.diagonal())))
+        return self._k[name]
+
+    def _pattern(self, rows: tuple[str, ...], cols: tuple[str, ...], pairs):
+        key = (rows, cols, tuple(pairs))
+        if key not in self._patterns:
+            ri = {n: self.layout.indices((n,)) for n in rows}
+            r_off, c_off = {}, {}
+            o = 0
+            for n in rows:
+                r_off[n] = o
+                o += ri[n].size
+            n_rows = o
+            o = 0
+            for n in cols:
+                c_off[n] = o
+                o += self.layout.sizes[NAMES.index(n)]
+            n_cols = o
+            R, C = [], []
+            for (r, c) in pairs:
+                er = self.edofs[r] - self.layout.offsets[r] + r_off[r]
+                ec = self.edofs[c] - self.layout.offsets[c] + c_off[c]
+                mr, mc = er.shape[1], ec.shape[1]
+                R.append(np.repeat(er, mc, axis=1).ravel())
+                C.append(np.tile(ec, (1, mr)).ravel())
+            pat = SparsityPattern(np.concatenate(R), np.concatenate(C), (n_rows, n_cols))
+            fixed = np.concatenate([self.constrained[n] + r_off[n] for n in rows
+                                    if n in cols and r_off[n] == c_off[n]] or [np.zeros(0, int)])
+            dr = DirichletRows(pat.indptr, pat.indices, fixed) if fixed.size else None
+            self._patterns[key] = (pat, dr, r_off)
+        return self._patterns[key]
+
+    def _assemble(self, x, ctx, pairs, rows=None, cols=None, raw=False):
+        rows = rows or tuple(dict.fromkeys(r for r, _ in pairs))
+        cols = cols or tuple(dict.fromkeys(c for _, c in pairs))
+        pat, dr, _ = self._pattern(rows, cols, pairs)
+        chunks = {pc: [] for pc in pairs}
+        for sl in self.asm.chunks():
+            _, mats = self._element(x, ctx, sl, set(), set(pairs))
+            for pc in pairs:
+                chunks[pc].append(mats[pc].ravel())
+        K = pat.assemble(np.concatenate([np.concatenate(chunks[pc]) for pc in pairs]))
+        if raw or dr is None:
+            return K
+        k = np.concatenate([np.full(self.constrained[n].size, self.dirichlet_scale(n, ctx))
+                            for n in rows if n in cols and self.constrained[n].size])
+        return dr.apply(K, k)
+
+    def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...] = NAMES,
+                 cols: tuple[str, ...] | None = None, *, drop: tuple = ()) -> sp.csr_matrix:
+        """dR_rows/dx_cols (CSR, blocks in the given order), Dirichlet rows of the diagonal
+        blocks k_b e_d (and zero in the off-diagonal blocks). ``drop``: (row, col) pairs
+        left out (negative controls only)."""
+        cols = tuple(cols or rows)
+        pairs = [(r, c) for r in rows for c in cols if (r, c) in COUPLING_PAIRS
+                 and (r, c) not in drop]
+        K = self._assemble(x, ctx, pairs, rows, cols)
+        # constrained rows of blocks whose own column block is absent: zero them
+        pat, _, r_off = self._pattern(rows, cols, pairs)
+        for n in rows:
+            if n not in cols and self.constrained[n].size:
+                K = K.tolil()
+                K[self.constrained[n] + r_off[n], :] = 0.0
+                K = K.tocsr()
+        return K
+
+    def fixed_stress(self, x: np.ndarray, ctx: StepContext, *, beta: float = 1.0):
+        """The fixed-stress transport step at the displacement of ``x`` (see
+        ``reference.coupling.solvers.accelerated``): R_rho unchanged and
+        R_p^fs = int (p - p^_k - L (rho0^f - rho_k)) w, L = -beta K^c theta / rho_k, with
+        p^_k, rho_k at the quadrature points of ``x`` and K^c = (1/9) 1 : A^c : 1 the
+        solid's drained bulk modulus (collagen tangent at Fbar)."""
+        a = self.asm
+        parts = self.layout.split(x)
+        ph, L, rk = [], [], []
+        for sl in a.chunks():
+            rho_q = np.einsum("eqa,ea->eq", a.N[sl], parts["rho0_f"][self.sdofs[sl]])
+            _, _, theta, _, Fb = self._kinematics(parts["u"], sl)
+            f = self.quadrature_fields(rho_q, sl)
+            ph.append(self.model.fluid_pressure(Fb, f)[0])
+            A = self.model._c(Fb, f, "tangent")
+            K = np.einsum("...iikk->...", A) / 9.0
+            L.append(-beta * K * theta / rho_q)
+            rk.append(rho_q)
+        return FixedStress(self, ctx, np.concatenate(ph), np.concatenate(L), np.concatenate(rk))
+
+    # ------------------------------------------------------------------ output
+    def nodal_field(self, x: np.ndarray, name: str) -> np.ndarray:
+        return self.layout.split(x)[name]
+
+    def flux(self, x: np.ndarray) -> np.ndarray:
+        """M^f = D^f J GRAD p at the quadrature points, (e, q, dim), kg/m^2/s."""
+        parts = self.layout.split(x)
+        F = self.asm.deformation_gradient(parts["u"])
+        gp = np.einsum("eqad,ea->eqd", self.asm.G, parts["p"][self.sdofs])
+        return self.D_f * np.linalg.det(F)[..., None] * gp
+
+    def total_fluid_mass(self, x: np.ndarray) -> float:
+        """int rho0^f dV (axisymmetric: per radian), kg."""
+        rho = self.layout.split(x)["rho0_f"][self.sdofs]
+        return float(np.einsum("eq,eqa,ea->", self.asm.w, self.asm.N, rho))
+
+
+COUPLING_PAIRS = {("u", "u"), ("u", "rho0_f"), ("rho0_f", "u"), ("rho0_f", "rho0_f"),
+                  ("rho0_f", "p"), ("p", "u"), ("p", "rho0_f"), ("p", "p")}
+"""The non-zero blocks (dR_u/dp = 0: the momentum balance uses the pointwise stress)."""
+
+
+class FixedStress:
+    """Residual and Jacobian of the fixed-stress transport step (``CoupledProblem.fixed_stress``)."""
+
+    def __init__(self, problem: CoupledProblem, ctx: StepContext, ph, L, rho_k):
+        self.pb, self.ctx, self.ph, self.L, self.rho_k = problem, ctx, ph, L, rho_k
+
+    def residual(self, x: np.ndarray) -> dict[str, np.ndarray]:
+        pb, a = self.pb, self.pb.asm
+        out = pb.residual(x, self.ctx, ("rho0_f",))
+        parts = pb.layout.split(x)
+        N, w = a.N, a.w
+        rho_q = np.einsum("eqa,ea->eq", N, parts["rho0_f"][pb.sdofs])
+        p_q = np.einsum("eqa,ea->eq", N, parts["p"][pb.sdofs])
+        Re = np.einsum("eq,eqa->ea", w * (p_q - self.ph - self.L * (rho_q - self.rho_k)), N)
+        R = np.zeros(pb.n_scalar)
+        np.add.at(R, pb.sdofs, Re)
+        d = pb.constrained["p"]
+        if d.size:
+            R[d] = pb.dirichlet_scale("p", self.ctx) * (parts["p"][d]
+                                                         - pb.dirichlet_values("p", self.ctx.t))
+        out["p"] = R
+        return out
+
+    def jacobian(self, x: np.ndarray) -> sp.csr_matrix:
+        pb = self.pb
+        K = pb.jacobian(x, self.ctx, ("rho0_f", "p"), ("rho0_f", "p"),
+                        drop=(("p", "rho0_f"),))
+        a = pb.asm
+        Ke = -np.einsum("eq,eqa,eqb->eab", a.w * self.L, a.N, a.N)
+        n = pb.n_scalar
+        rows = np.repeat(pb.sdofs, pb.sdofs.shape[1], axis=1).ravel()
+        cols = np.tile(pb.sdofs, (1, pb.sdofs.shape[1])).ravel()
+        C = sp.csr_matrix((Ke.ravel(), (rows + n, cols)), shape=K.shape)
+        d = pb.constrained["p"]
+        if d.size:
+            mask = np.ones(K.shape[0])
+            mask[d + n] = 0.0
+            C = sp.diags(mask) @ C
+        return (K + C).tocsr()

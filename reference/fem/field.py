@@ -1,0 +1,89 @@
+"""The contract every field problem of the model follows, and the one rule for Dirichlet rows.
+
+A *field problem* is one block of a coupled system over an explicit state vector: the
+displacement (``(linearmombalance)``), the fluid content (``(massbalance1)``), the fluid
+stress that drives the flux (``(fluidflux)``, a projected field: the paper's "mixed
+methods ... for stress gradient driven fluxes"), and later the solute and the collagen. A
+coupled problem exposes, for the whole state ``x`` and a :class:`StepContext`:
+
+    residual(x, ctx, blocks)            -> {name: R_name}          (only the blocks asked for)
+    jacobian(x, ctx, rows, cols)        -> sparse matrix of the blocks dR_rows / dx_cols
+
+so that the diagonal blocks dR_i/dx_i are the field problems of a staggered split and the
+off-diagonal blocks dR_i/dx_j are their couplings (the monolithic Newton uses all of them).
+
+Dirichlet rows (one rule for every block): a constrained dof d of block b carries the row
+
+    R_d = k_b (x_d - g_d(t)),       dR_d/dx = k_b e_d,
+
+with k_b the mean |diagonal| of the block's own Jacobian at the initial state, so that
+every row of a block has the units and the size of the block's other rows and a monolithic
+matrix stays well conditioned (the mechanics block's k_b is its stiffness scale, as in
+``reference.fem.mechanics_solver``). :func:`apply_dirichlet_rows` applies it to an
+assembled CSR matrix through precomputed positions (no change of the sparsity pattern).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+import scipy.sparse as sp
+
+
+@dataclass(frozen=True)
+class StepContext:
+    """Where a residual is evaluated: the new time t (s), the step dt (s), the scheme and
+    the step number (for the BDF2 start rule of ``reference.fem.timeint``), and the
+    history: previous states of the whole vector, newest first."""
+
+    t: float
+    dt: float
+    scheme: str = "be"
+    step: int = 1
+    history: tuple = field(default_factory=tuple)
+
+
+class CoupledFieldProblem(Protocol):
+    """What the coupled solvers need from a problem (``reference.coupling``)."""
+
+    names: tuple[str, ...]
+
+    def residual(self, x: np.ndarray, ctx: StepContext,
+                 blocks: tuple[str, ...] | None = None) -> dict[str, np.ndarray]: ...
+
+    def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...],
+                 cols: tuple[str, ...]) -> sp.csr_matrix: ...
+
+
+class DirichletRows:
+    """Positions, in a fixed CSR pattern, of the rows of constrained dofs and of their
+    diagonal entries; :meth:`apply` zeroes the rows and puts ``k`` on the diagonal."""
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, rows: np.ndarray):
+        rows = np.asarray(rows, dtype=np.int64)
+        n = indptr.size - 1
+        row_of = np.repeat(np.arange(n), np.diff(indptr))
+        constrained = np.zeros(n, dtype=bool)
+        constrained[rows] = True
+        self.entries = np.flatnonzero(constrained[row_of])
+        diag = self.entries[indices[self.entries] == row_of[self.entries]]
+        order = np.argsort(row_of[diag])
+        self.diagonal = diag[order]
+        self.rows = row_of[self.diagonal]
+        if not np.array_equal(np.sort(np.unique(rows)), self.rows):
+            missing = np.setdiff1d(rows, self.rows)
+            raise ValueError(f"constrained rows {missing[:5].tolist()} have no diagonal "
+                             f"entry in the pattern")
+
+    def apply(self, K: sp.csr_matrix, k: np.ndarray) -> sp.csr_matrix:
+        """Row d -> k_d e_d for every constrained row (``k`` per row, in :attr:`rows` order)."""
+        K.data[self.entries] = 0.0
+        K.data[self.diagonal] = k
+        return K
+
+
+def apply_dirichlet_rows(K: sp.csr_matrix, rows: np.ndarray, k: np.ndarray) -> sp.csr_matrix:
+    """One-off form of :class:`DirichletRows` for a matrix without a cached pattern."""
+    return DirichletRows(K.indptr, K.indices, rows).apply(K, k)

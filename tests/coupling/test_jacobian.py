@@ -1,0 +1,96 @@
+"""Every block of the coupled Jacobian against central differences of the coupled residual.
+
+A small axisymmetric problem (Q1 and Q2, F-bar and plain, upper and lower bound) at a
+random admissible state with growth, the fluid on both sides of the cavitation switch and
+a non-trivial fluid stress field. For every block pair (row, col) the directional derivative
+J_rc v is compared with (R_r(x + eps v_c) - R_r(x - eps v_c)) / (2 eps): agreement to
+~1e-6 relative (central differences, eps ~ 1e-6 of the field scale, truncation O(eps^2)).
+Negative control: the monolithic matrix with one coupling block dropped fails the check.
+"""
+
+import numpy as np
+import pytest
+
+from reference.coupling.problem import COUPLING_PAIRS, NAMES, Constraint, CoupledProblem
+from reference.fem.field import StepContext
+from reference.fem.spaces import rectangle_mesh
+from reference.mechanics import TissueModel, WLCCollagen
+
+SCALE = {"u": 1e-3, "rho0_f": 5.0, "p": 100.0}   # size of each field's perturbation
+TOL = 1e-5                                       # relative, central differences (docstring)
+
+
+def build(order=1, fluid="upper", formulation="fbar", n=3):
+    mesh = rectangle_mesh(n, n, lx=1e-3, ly=1e-3, x0=2e-4)
+    model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=2e4)
+    cons = [Constraint("u", lambda X: np.isclose(X[1], 0.0), 0.0, 1),
+            Constraint("p", lambda X: np.isclose(X[1], 1e-3), 0.0)]
+    return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
+                          D_f=1e-10, fields={"rho0_c": lambda X: 500 + 4e5 * X[1],
+                                             "rho0_c_ini": 500.0, "rho0_f_sat": 500.0},
+                          constraints=cons, formulation=formulation,
+                          fluid_source=lambda r, X, t: (-0.07 * (r - 500), -0.07 + 0 * r))
+
+
+def random_state(pb, seed):
+    rng = np.random.default_rng(seed)
+    X = pb.asm.basis.doflocs
+    u = np.zeros((pb.dim, X.shape[1]))
+    u[0] = -0.03 * X[0] * (1 + 0.3 * np.sin(3e3 * X[1]))
+    u[1] = 0.02 * X[1] + 1e-6 * rng.standard_normal(X.shape[1])
+    rho = 473 * (1 + 0.03 * np.cos(6e3 * X[1]) + 0.002 * rng.standard_normal(X.shape[1]))
+    p = 300 * np.sin(2e3 * X[0]) + 50 * rng.standard_normal(X.shape[1])
+    return pb.layout.join({"u": u.T.ravel(), "rho0_f": rho, "p": p})
+
+
+def block_errors(pb, x, ctx, drop=()):
+    rng = np.random.default_rng(7)
+    K = pb.jacobian(x, ctx, NAMES, NAMES, drop=drop)
+    out = {}
+    for c in NAMES:
+        v = np.zeros_like(x)
+        sl = pb.layout.slice(c)
+        v[sl] = SCALE[c] * rng.standard_normal(sl.stop - sl.start)
+        eps = 1e-5
+        Rp = pb.residual(x + eps * v, ctx)
+        Rm = pb.residual(x - eps * v, ctx)
+        Kv = K @ v
+        for r in NAMES:
+            fd = (Rp[r] - Rm[r]) / (2 * eps)
+            an = Kv[pb.layout.slice(r)]
+            scale = max(np.linalg.norm(fd), np.linalg.norm(an), 1e-300)
+            out[r, c] = np.linalg.norm(fd - an) / scale if scale > 1e-300 else 0.0
+    return out
+
+
+CTX = StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=())
+
+
+@pytest.mark.parametrize("order,fluid,formulation", [
+    (1, "upper", "fbar"), (1, "lower", "fbar"), (2, "upper", "fbar"), (1, "upper", "plain"),
+    (2, "lower", "plain")])
+def test_every_block_matches_central_differences(order, fluid, formulation):
+    pb = build(order, fluid, formulation)
+    x = random_state(pb, 1)
+    ctx = StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=(x * 0.999,))
+    errs = block_errors(pb, x, ctx)
+    assert max(errs.values()) < TOL, {k: f"{v:.2e}" for k, v in errs.items()}
+
+
+def test_cavitated_and_compressed_points_both_present():
+    pb = build()
+    x = random_state(pb, 1)
+    parts = pb.layout.split(x)
+    rho_q = np.einsum("eqa,ea->eq", pb.asm.N, parts["rho0_f"][pb.sdofs])
+    _, _, theta, _, _ = pb._kinematics(parts["u"], slice(None))
+    J_star = theta * 500.0 / rho_q
+    frac = np.mean(J_star > 1.0)
+    assert 0.2 < frac < 0.8, frac
+
+
+@pytest.mark.parametrize("pair", [("u", "rho0_f"), ("rho0_f", "u"), ("p", "u"), ("p", "rho0_f")])
+def test_negative_control_dropped_coupling_block_is_detected(pair):
+    pb = build()
+    x = random_state(pb, 1)
+    errs = block_errors(pb, x, CTX, drop=(pair,))
+    assert errs[pair] > 1e3 * TOL, errs[pair]      # the dropped block is ~100 % wrong

@@ -1,0 +1,58 @@
+"""The constriction of section ``pinching`` as a coupled problem (axisymmetric upper half).
+
+Geometry (section ``numericalimplementation``, figure ``egmesh``): a cylinder of height
+H = 12 mm and cross-section 1 mm^2, R0 = sqrt(1 mm^2 / pi) = 0.56419 mm. By the symmetry of
+load, bath and material about the mid-plane only Z in [H/2, H] is modelled: u_Z = 0 and no
+fluid flux (natural) on Z = H/2; u_r = 0 on the axis.
+
+Load (section ``enzyme_kinetics_eg`` / ``pinching``): the radial displacement of the lateral
+face u_r(R0, Z, t) = -lambda(t) eps(Z) R0, eps(Z) = 0.10 (1 - |2 Z / H - 1|) (10 % at the
+mid-plane, 0 at the top), lambda(t) = min(t / 1 s, 1).
+
+Bath (section ``curr-ref-mb``): rho^f = 500 kg/m^3 = rho0_sat on the current boundary, i.e.
+p = h(rho0_sat / rho_bath) = 0 on the top and lateral faces (default: all faces bathed but
+the symmetry plane). Initial state: u = 0, rho0^f = rho0^c = 500 kg/m^3, p = 0.
+Parameters: Table ``parameters`` (kappa^f = 1 GPa, D^f = 1e-14 s), WLC collagen (R1, R2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from reference.coupling.problem import Constraint, CoupledProblem
+from reference.fem.spaces import rectangle_mesh
+from reference.mechanics import TissueModel, WLCCollagen
+from reference.parameters import TENDON
+
+H = 12.0e-3                       # m
+R0 = float(np.sqrt(1.0e-6 / np.pi))   # m
+RHO = 500.0                       # kg/m^3
+
+
+def strain_profile(Z: np.ndarray) -> np.ndarray:
+    """eps(Z) = 0.10 (1 - |2 Z / H - 1|)."""
+    return 0.10 * (1.0 - np.abs(2.0 * Z / H - 1.0))
+
+
+def load_factor(t: float) -> float:
+    """lambda(t) = min(t / 1 s, 1): the ramp of section ``pinching``."""
+    return min(float(t), 1.0)
+
+
+def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, order: int = 1,
+                         kappa_f: float = TENDON.kappa_f, D_f: float = TENDON.D_f,
+                         lateral_bath: bool = True) -> CoupledProblem:
+    """The coupled problem on an n_r x n_z mesh of [0, R0] x [H/2, H] (module docstring)."""
+    mesh = rectangle_mesh(n_r, n_z, lx=R0, ly=H / 2, y0=H / 2)
+    model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=kappa_f)
+    tol = 1e-9 * H
+    cons = [Constraint("u", lambda X: X[0] < tol, 0.0, 0),
+            Constraint("u", lambda X: np.abs(X[1] - H / 2) < tol, 0.0, 1),
+            Constraint("u", lambda X: np.abs(X[0] - R0) < tol,
+                       lambda X, t: -load_factor(t) * strain_profile(X[1]) * R0, 0),
+            Constraint("p", lambda X: np.abs(X[1] - H) < tol, 0.0)]
+    if lateral_bath:
+        cons.append(Constraint("p", lambda X: np.abs(X[0] - R0) < tol, 0.0))
+    return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
+                          D_f=D_f, fields={"rho0_c": RHO, "rho0_c_ini": RHO,
+                                           "rho0_f_sat": RHO}, constraints=cons)
