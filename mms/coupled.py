@@ -55,8 +55,9 @@ A sink rate k_f ~ 0.5 1/s makes Pi^f = -k_f 500 (J (1 - 0.03 s q) - 1) ~ 20-40 k
 of the same size (default k_f = 0: no sink). With time_dependent=False the rate term is 0
 and f_f = DIV M - Pi.
 
-Cost: the upper bound compiles in a few seconds; the lower bound differentiates the WLC
-trace twice in X: ~6 s axisymmetric, ~50 s in 3D (cached per argument set).
+Cost: the upper bound compiles in ~2 s; the lower bound differentiates the WLC trace twice
+in X by ``sympy.diff``: ~10 s axisymmetric, ~70 s in 3D (measured; cached per argument set;
+the 3D lower bound is checked once by hand, not in the fast tests).
 """
 
 from __future__ import annotations
