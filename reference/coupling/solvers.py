@@ -109,12 +109,21 @@ def _block_solve(problem, x, ctx, names, norm, *, rtol, atol, max_iter, linear_s
     res = residual or (lambda y: problem.residual(y, ctx, names))
     jac = jacobian or (lambda y: problem.jacobian(y, ctx, names, names))
 
+    evaluated: dict[int, np.ndarray] = {}     # id(trial state) -> its residual
+
     def R(xs):
-        return np.concatenate([res(full(xs))[n] for n in names])
+        r = np.concatenate([res(full(xs))[n] for n in names])
+        if record is not None:
+            evaluated.clear()
+            evaluated[id(xs)] = r
+        return r
 
     def cb(it, xs, r):
-        if record is not None and names == ("u",):
-            Ru = problem.residual(full(xs), ctx, ("u",))["u"].copy()
+        if names == ("u",):
+            # the accepted state is the last one evaluated, unless the line search fell
+            # back to an earlier trial: only then is its residual computed again
+            Ru = evaluated.get(id(xs))
+            Ru = (problem.residual(full(xs), ctx, ("u",))["u"] if Ru is None else Ru).copy()
             Ru[problem.constrained["u"]] = 0.0
             record.rows.append((p_index, float(np.linalg.norm(Ru)),
                                 time.perf_counter() - t0))
@@ -144,6 +153,16 @@ def _start(problem, x0, ctx, linear_solver):
     return x0, norm, norm(problem.residual(x0, ctx)), solve, floor
 
 
+def _end_pass(problem, x, ctx, norm, rec: StepRecord, t0: float, k: int, tol: float) -> bool:
+    """Record pass k (coupled norm, cumulative wall time); True when it meets ``tol``."""
+    r = norm(problem.residual(x, ctx))
+    rec.residuals.append(r)
+    rec.wall.append(time.perf_counter() - t0)
+    rec.iterations = k
+    rec.converged = r <= tol
+    return rec.converged
+
+
 def staggered(problem, x0: np.ndarray, ctx: StepContext, *, sweep: str = "MT",
               rtol: float = 1e-10, atol: float = 1e-14, max_passes: int = 50,
               newton_rtol: float = 1e-12, max_iter: int = 30,
@@ -166,12 +185,7 @@ def staggered(problem, x0: np.ndarray, ctx: StepContext, *, sweep: str = "MT",
                                  record=rec, t0=t0, p_index=k)
             n_newton += it if names == ("u",) else 0
         rec.newton_per_pass.append(n_newton)
-        r = norm(problem.residual(x, ctx))
-        rec.residuals.append(r)
-        rec.wall.append(time.perf_counter() - t0)
-        rec.iterations = k
-        if r <= max(rtol * r0, atol):
-            rec.converged = True
+        if _end_pass(problem, x, ctx, norm, rec, t0, k, max(rtol * r0, atol)):
             break
     rec.x = x
     return rec
@@ -251,12 +265,7 @@ def accelerated(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-1
             dG = np.diff(np.stack(Gs, axis=1), axis=1)
             gamma, *_ = np.linalg.lstsq(dF, F[:, -1], rcond=None)
             x[idx] = (Gs[-1] - dG @ gamma) - (1.0 - mixing) * (F[:, -1] - dF @ gamma)
-        r = norm(problem.residual(x, ctx))
-        rec.residuals.append(r)
-        rec.wall.append(time.perf_counter() - t0)
-        rec.iterations = k
-        if r <= max(rtol * r0, atol):
-            rec.converged = True
+        if _end_pass(problem, x, ctx, norm, rec, t0, k, max(rtol * r0, atol)):
             break
     rec.x = x
     return rec
