@@ -143,6 +143,9 @@ class CoupledProblem:
     body_force : (X, t) -> (dim, e, q), N/m^3 per reference volume, optional.
     fluid_forcing : (X, t) -> (e, q), kg/m^3/s, optional (manufactured solutions).
     fluid_source : (rho0_f (e, q), X, t) -> (Pi^f, dPi^f/drho0^f), optional.
+    fluid_supply : t -> (n_scalar,) assembled vector int q w dA (kg/s, axisymmetric per
+        radian) added to the fluid balance's right-hand side, optional: a given supply on
+        interior or boundary facets (the interface source of a manufactured solution).
     formulation : "fbar" (default) or "plain".
     """
 
@@ -157,6 +160,7 @@ class CoupledProblem:
     body_force: Callable | None = None
     fluid_forcing: Callable | None = None
     fluid_source: Callable | None = None
+    fluid_supply: Callable | None = None
     axes: Any = "cylindrical"
     formulation: str = "fbar"
     intorder: int | None = None
@@ -403,6 +407,12 @@ class CoupledProblem:
             f += float(g(t)) * vec
         return f
 
+    def _supply_at(self, t: float) -> np.ndarray:
+        q = np.asarray(self.fluid_supply(t), dtype=float)
+        if q.shape != (self.n_scalar,):
+            raise ValueError(f"fluid_supply must return shape ({self.n_scalar},), got {q.shape}")
+        return q
+
     def residual(self, x: np.ndarray, ctx: StepContext,
                  blocks: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """{name: R_name} for the blocks asked for (all by default), Dirichlet rows
@@ -419,6 +429,8 @@ class CoupledProblem:
             R = self._scatter(b, acc[b])
             if b == "u" and self._loads:
                 R -= self._loads_at(ctx.t)
+            if b == "rho0_f" and self.fluid_supply is not None:
+                R -= self._supply_at(ctx.t)
             d = self.constrained[b]
             if d.size:
                 R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d] - self.dirichlet_values(b, ctx.t))
@@ -447,6 +459,8 @@ class CoupledProblem:
                     v = self._scatter(b, terms[t])
                     if b == "u" and t == 1 and self._loads:
                         v = v + self._loads_at(ctx.t)
+                    if b == "rho0_f" and t == 1 and self.fluid_supply is not None:
+                        v = v + self._supply_at(ctx.t)
                     total += float(np.linalg.norm(v[free]))
             d = self.constrained[b]
             if d.size:                  # the Dirichlet rows k_b (x_d - g_d): both terms

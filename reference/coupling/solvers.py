@@ -41,7 +41,11 @@ from reference.fem.newton import NewtonError, newton
 from reference.fem.linsolve import get_linear_solver
 
 SOLVERS = ("staggered", "monolithic", "accelerated")
-TRANSPORT = ("rho0_f", "p")
+
+
+def transport_names(problem) -> tuple[str, ...]:
+    """The blocks of the transport half of a split: every block but the displacement."""
+    return tuple(n for n in problem.names if n != "u")
 
 
 @dataclass
@@ -175,7 +179,8 @@ def staggered(problem, x0: np.ndarray, ctx: StepContext, *, sweep: str = "MT",
     x0, norm, r0, solve, floor = _start(problem, x0, ctx, linear_solver)
     atol = max(atol, floor) if use_floor else atol
     rec = StepRecord("staggered", False, 0, [r0], [0.0])
-    order = [("u",), TRANSPORT] if sweep == "MT" else [TRANSPORT, ("u",)]
+    tr = transport_names(problem)
+    order = [("u",), tr] if sweep == "MT" else [tr, ("u",)]
     x = x0.copy()
     for k in range(1, max_passes + 1):
         n_newton = 0
@@ -247,11 +252,11 @@ def accelerated(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-1
         y = x[idx].copy()
         if fixed_stress:
             fs = problem.fixed_stress(x, ctx, beta=beta)
-            x, _ = _block_solve(problem, x, ctx, TRANSPORT, norm, rtol=newton_rtol,
+            x, _ = _block_solve(problem, x, ctx, transport_names(problem), norm, rtol=newton_rtol,
                                 atol=floor, max_iter=max_iter, linear_solve=solve,
                                 residual=fs.residual, jacobian=fs.jacobian)
         else:
-            x, _ = _block_solve(problem, x, ctx, TRANSPORT, norm, rtol=newton_rtol,
+            x, _ = _block_solve(problem, x, ctx, transport_names(problem), norm, rtol=newton_rtol,
                                 atol=floor, max_iter=max_iter, linear_solve=solve)
         g = x[idx].copy()
         Y.append(y)
