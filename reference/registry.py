@@ -23,6 +23,9 @@ LAYER2_MODULES = (
     "reference.transport",
     "reference.mechanics",
 )
+COUPLED_MODULES = (
+    "reference.coupling",
+)
 
 
 @dataclass(frozen=True)
@@ -40,7 +43,7 @@ class Equation:
 def all_equations() -> list[Equation]:
     """Every ``EQUATIONS`` entry of the modules that exist, with ``module`` filled in."""
     out: list[Equation] = []
-    for modname in LAYER1_MODULES + LAYER2_MODULES:
+    for modname in LAYER1_MODULES + LAYER2_MODULES + COUPLED_MODULES:
         try:
             mod = importlib.import_module(modname)
         except ModuleNotFoundError as exc:

@@ -61,6 +61,8 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from reference.coupling.species import (SPECIES_BLOCK, VARIABLE_BLOCK, Solute,
+                                        reaction_rates)
 from reference.coupling.state import BlockLayout
 from reference.fem.assembly import SparsityPattern
 from reference.fem.field import DirichletRows, StepContext
@@ -143,6 +145,12 @@ class CoupledProblem:
     body_force : (X, t) -> (dim, e, q), N/m^3 per reference volume, optional.
     fluid_forcing : (X, t) -> (e, q), kg/m^3/s, optional (manufactured solutions).
     fluid_source : (rho0_f (e, q), X, t) -> (Pi^f, dPi^f/drho0^f), optional.
+    solute : :class:`reference.coupling.species.Solute`: adds the block ``rho_s`` (the
+        current solute concentration, ``reference.coupling.species``), optional.
+    collagen : True adds the block ``rho0_c`` (collagen an unknown, growth from it;
+        ``fields["rho0_c"]`` is then only its initial value).
+    reactions : sources of ``reference.coupling.species`` (MichaelisMenten,
+        FirstOrderFluid); every species they produce or consume must be an unknown.
     fluid_supply : t -> (n_scalar,) assembled vector int q w dA (kg/s, axisymmetric per
         radian) added to the fluid balance's right-hand side, optional: a given supply on
         interior or boundary facets (the interface source of a manufactured solution).
@@ -161,6 +169,9 @@ class CoupledProblem:
     fluid_forcing: Callable | None = None
     fluid_source: Callable | None = None
     fluid_supply: Callable | None = None
+    solute: Solute | None = None
+    collagen: bool = False
+    reactions: tuple = ()
     axes: Any = "cylindrical"
     formulation: str = "fbar"
     intorder: int | None = None
@@ -185,8 +196,21 @@ class CoupledProblem:
                                           intorder=self.intorder,
                                           fbar=(self.formulation == "fbar"))
         self.dim, self.n_scalar = a.dim, a.basis.N
-        self.layout = BlockLayout(NAMES, (a.n_dofs, a.basis.N, a.basis.N))
-        self.names = NAMES
+        self.names = (NAMES + (("rho_s",) if self.solute is not None else ())
+                      + (("rho0_c",) if self.collagen else ()))
+        self.layout = BlockLayout(self.names, (a.n_dofs,) + (a.basis.N,) * (len(self.names) - 1))
+        self.reactions = tuple(self.reactions)
+        for r in self.reactions:
+            for sp_ in r.species:
+                if SPECIES_BLOCK[sp_] not in self.names:
+                    raise ValueError(f"reaction {type(r).__name__} changes species {sp_!r} "
+                                     f"but the problem has no block {SPECIES_BLOCK[sp_]!r} "
+                                     f"(its mass would be lost); blocks: {self.names}")
+            for v in r.depends:
+                if VARIABLE_BLOCK[v] not in self.names:
+                    raise ValueError(f"reaction {type(r).__name__} depends on {v!r}, which "
+                                     f"is not an unknown; blocks: {self.names}")
+        self.pairs = self._coupling_pairs()
         X = a.X
         self._c = _at_points(self.fields["rho0_c"], X, "rho0_c")
         self._c_ini = _at_points(self.fields.get("rho0_c_ini", self._c), X, "rho0_c_ini")
@@ -196,26 +220,47 @@ class CoupledProblem:
         else:
             self._axes = np.broadcast_to(np.asarray(self.axes, float), X.shape[1:] + (3, 3))
         self.sdofs = a.basis.element_dofs.T                    # (e, a) scalar dofs
-        self.edofs = {"u": a.edofs, "rho0_f": self.sdofs + self.layout.offsets["rho0_f"],
-                      "p": self.sdofs + self.layout.offsets["p"]}
+        self.edofs = {"u": a.edofs}
+        for n in self.names[1:]:
+            self.edofs[n] = self.sdofs + self.layout.offsets[n]
         self._setup_constraints()
         self._loads = [(self._traction_vector(ld), ld.time) for ld in self.loads]
         L = float(np.max(np.ptp(self.mesh.p, axis=1)))
         self.resolution = {"u": 1e-9 * L, "rho0_f": 1e-9 * float(np.mean(self._f_sat)),
-                           "p": 1e-6 * NETWORK_BULK_MODULUS}
+                           "p": 1e-6 * NETWORK_BULK_MODULUS,
+                           "rho0_c": 1e-9 * float(np.mean(self._c))}
+        if self.solute is not None:
+            self.resolution["rho_s"] = 1e-9 * self.solute.rho_ref
         """The resolution c_b of each unknown (m, kg/m^3, Pa): 1 nm per m of the domain,
         1 ppb of the saturation concentration, the stress of a 1 ppm volume strain of the
-        network (bulk modulus 1.947e4 Pa, register R1)."""
+        network (bulk modulus 1.947e4 Pa, register R1), 1 ppb of the collagen and of the
+        solute's scale ``Solute.rho_ref``."""
         self._patterns: dict = {}
         self._k: dict[str, float] = {}
 
     # ------------------------------------------------------------------ data
+    def _coupling_pairs(self) -> set:
+        """The non-zero blocks of this problem's Jacobian."""
+        pairs = set(COUPLING_PAIRS)
+        if self.collagen:
+            pairs |= {("u", "rho0_c"), ("rho0_c", "rho0_c")}
+            if self.model.fluid == "lower":
+                pairs.add(("p", "rho0_c"))
+        if self.solute is not None:
+            pairs |= {("rho_s", b) for b in ("rho_s", "u", "rho0_f", "p")}
+        for r in self.reactions:
+            for sp_ in r.species:
+                for v in r.depends:
+                    pairs.add((SPECIES_BLOCK[sp_], VARIABLE_BLOCK[v]))
+        return pairs
+
     def _setup_constraints(self) -> None:
-        self._cons: dict[str, list] = {n: [] for n in NAMES}
+        self._cons: dict[str, list] = {n: [] for n in self.names}
         locs = self.asm.basis.doflocs
         for c in self.constraints:
-            if c.field not in NAMES:
-                raise ValueError(f"constraint field must be one of {NAMES}, got {c.field!r}")
+            if c.field not in self.names:
+                raise ValueError(f"constraint field must be one of {self.names}, "
+                                 f"got {c.field!r}")
             sel = np.flatnonzero(np.asarray(c.where(locs), dtype=bool))
             if sel.size == 0:
                 raise ValueError(f"constraint on {c.field!r} (component {c.component}) "
@@ -229,7 +274,7 @@ class CoupledProblem:
                 local = sel
             self._cons[c.field].append((local, locs[:, sel], c.value))
         self.constrained = {}
-        for n in NAMES:
+        for n in self.names:
             d = (np.unique(np.concatenate([loc for loc, _, _ in self._cons[n]]))
                  if self._cons[n] else np.zeros(0, dtype=int))
             self.constrained[n] = d
@@ -260,20 +305,27 @@ class CoupledProblem:
                     * (w.x[0] if axi else 1.0))
         return load.assemble(fb)
 
-    def quadrature_fields(self, rho_q: np.ndarray, sl=slice(None)) -> QuadratureFields:
-        return QuadratureFields(rho0_c=self._c[sl], rho0_c_ini=self._c_ini[sl],
+    def quadrature_fields(self, rho_q: np.ndarray, sl=slice(None), c_q=None) -> QuadratureFields:
+        return QuadratureFields(rho0_c=self._c[sl] if c_q is None else c_q,
+                                rho0_c_ini=self._c_ini[sl],
                                 rho0_f=rho_q, rho0_f_sat=self._f_sat[sl],
                                 axes=self._axes[sl])
 
-    def initial_state(self, *, rho0_f, p=0.0, u=None) -> np.ndarray:
-        """A state vector from nodal values (arrays) or callables of X / constants."""
+    def initial_state(self, *, rho0_f, p=0.0, u=None, rho_s=0.0, rho0_c=None) -> np.ndarray:
+        """A state vector from nodal values (arrays) or callables of X / constants
+        (``rho0_c`` defaults to ``fields["rho0_c"]`` at the nodes)."""
         X = self.asm.basis.doflocs
 
         def nodal(v, n):
             return np.broadcast_to(np.asarray(v(X) if callable(v) else v, float), (n,)).copy()
         uu = np.zeros(self.layout.sizes[0]) if u is None else nodal(u, self.layout.sizes[0])
-        return self.layout.join({"u": uu, "rho0_f": nodal(rho0_f, self.n_scalar),
-                                 "p": nodal(p, self.n_scalar)})
+        parts = {"u": uu, "rho0_f": nodal(rho0_f, self.n_scalar), "p": nodal(p, self.n_scalar)}
+        if "rho_s" in self.names:
+            parts["rho_s"] = nodal(rho_s, self.n_scalar)
+        if "rho0_c" in self.names:
+            parts["rho0_c"] = nodal(self.fields["rho0_c"] if rho0_c is None else rho0_c,
+                                    self.n_scalar)
+        return self.layout.join(parts)
 
     # ------------------------------------------------------------------ element terms
     def _kinematics(self, u, sl):
@@ -294,26 +346,35 @@ class CoupledProblem:
         phi = np.cbrt(theta / J)
         return F, J, theta, phi, phi[..., None, None] * F
 
-    def _element(self, x, ctx: StepContext, sl, want: set, jac: set):
+    def _element(self, x, ctx: StepContext, sl, want: set, jac: set, terms: dict | None = None):
         """Element residuals (e, m) of the blocks in ``want`` and element matrices
-        {(row, col): (e, m, n)} of the pairs in ``jac``."""
+        {(row, col): (e, m, n)} of the pairs in ``jac``. ``terms`` (optional) receives,
+        per block, the second of the two terms whose difference is the residual (see
+        :meth:`residual_scales`)."""
         a = self.asm
         parts = self.layout.split(x)
         N, G, w = a.N[sl], a.G[sl], a.w[sl]
         rho_e = parts["rho0_f"][self.sdofs[sl]]
         p_e = parts["p"][self.sdofs[sl]]
-        rho_q = np.einsum("eqa,ea->eq", N, rho_e)
-        if np.any(~np.isfinite(rho_q)) or np.any(rho_q <= 0.0):
-            e = sl.start + int(np.argwhere(~(rho_q > 0))[0][0])
-            raise CoupledStateError(f"rho0_f <= 0 in element {e} "
-                                    f"(min {np.nanmin(rho_q):.4g} kg/m^3)",
-                                    field="rho0_f", element=e)
+        rho_q = self._positive(np.einsum("eqa,ea->eq", N, rho_e), "rho0_f", sl)
+        c_q = None
+        if self.collagen:
+            c_q = self._positive(np.einsum("eqa,ea->eq", N, parts["rho0_c"][self.sdofs[sl]]),
+                                 "rho0_c", sl)
+        rs_q = None
+        if self.solute is not None:
+            rs_e = parts["rho_s"][self.sdofs[sl]]
+            rs_q = self._positive(np.einsum("eqa,ea->eq", N, rs_e), "rho_s", sl, strict=False)
         F, J, theta, phi, Fb = self._kinematics(parts["u"], sl)
-        fields = self.quadrature_fields(rho_q, sl)
+        fields = self.quadrature_fields(rho_q, sl, c_q)
         B = a.B(sl) if ("u" in want or any("u" in k for k in jac)) else None
         res, mats = {}, {}
         m9 = transpose(inv(F)).reshape(F.shape[:2] + (9,))
         mB = None if B is None else np.einsum("eqx,eqxm->eqm", m9, B)    # F^-T : dF
+        Pi, dPi = ({}, {})
+        if self.reactions:
+            Pi, dPi = reaction_rates(self.reactions,
+                                     {"J": J, "rho0_f": rho_q, "rho_s": rs_q, "rho0_c": c_q})
 
         if "u" in want or ("u", "u") in jac:
             S, T = element_stress_and_tangent(F, w, self.model, fields,
@@ -327,40 +388,47 @@ class CoupledProblem:
             if ("u", "u") in jac:
                 mats["u", "u"] = a.element_matrices(sl, T)
         if ("u", "rho0_f") in jac:
-            Q = self.model.fluid_content_derivative(Fb, fields).reshape(F.shape[:2] + (9,))
-            if a.Pm is None:
-                mats["u", "rho0_f"] = np.einsum("eq,eqx,eqxm,eqb->emb", w, Q, B, N)
-            else:
-                ds = w * np.einsum("eqx,eqx->eq", Q, Fb.reshape(Q.shape)) / 3.0
-                T1 = (w * phi)[..., None] * Q - ds[..., None] * m9
-                K = np.einsum("eqx,eqxm,eqb->emb", T1, B, N)
-                coef = np.einsum("eqp,eq,eqb->epb", a.Pm[sl], ds / theta, N)
-                mats["u", "rho0_f"] = K + np.einsum("ep,epm,epb->emb", J, mB, coef)
+            Q = self.model.fluid_content_derivative(Fb, fields)
+            mats["u", "rho0_f"] = self._stress_content_block(Q, sl, F, J, theta, phi, Fb,
+                                                            B, mB, m9)
+        if ("u", "rho0_c") in jac or ("p", "rho0_c") in jac:
+            Qc, dph_dc = self.model.collagen_content_derivative(Fb, fields)
+            if ("u", "rho0_c") in jac:
+                mats["u", "rho0_c"] = self._stress_content_block(Qc, sl, F, J, theta, phi, Fb,
+                                                                B, mB, m9)
+            if ("p", "rho0_c") in jac:
+                mats["p", "rho0_c"] = -np.einsum("eq,eqa,eqb->eab", w * dph_dc, N, N)
 
+        sw = weights(ctx.scheme, ctx.step)
+        hist = list(ctx.history[:len(sw.a) - 1])
+
+        def rate(name, q_now, weight=None):
+            """(a_0 q + sum_i a_i q_i) / dt at the quadrature points; ``weight`` (J) per
+            state multiplies each term (the solute's storage J rho^s)."""
+            r = sw.a[0] * q_now * (1.0 if weight is None else weight(x))
+            for coeff, xh in zip(sw.a[1:], hist):
+                qh = np.einsum("eqa,ea->eq", N, self.layout.split(xh)[name][self.sdofs[sl]])
+                r = r + coeff * qh * (1.0 if weight is None else weight(xh))
+            return r / ctx.dt
+
+        gp = np.einsum("eqad,ea->eqd", G, p_e)                           # GRAD p
+        DJ = self.D_f * J
         need_fluid = "rho0_f" in want or any(k[0] == "rho0_f" for k in jac)
         if need_fluid:
-            gp = np.einsum("eqad,ea->eqd", G, p_e)                       # GRAD p
-            DJ = self.D_f * J
             if "rho0_f" in want:
-                sw = weights(ctx.scheme, ctx.step)
-                hist = [h for h in ctx.history[:len(sw.a) - 1]]
-                rate = sw.a[0] * rho_q
-                for coeff, xh in zip(sw.a[1:], hist):
-                    rate = rate + coeff * np.einsum(
-                        "eqa,ea->eq", N, self.layout.split(xh)["rho0_f"][self.sdofs[sl]])
-                rate = rate / ctx.dt
-                src = np.zeros_like(rho_q)
+                src = Pi.get("f", np.zeros_like(rho_q))
                 if self.fluid_source is not None:
-                    src = self.fluid_source(rho_q, a.X[:, sl], ctx.t)[0]
+                    src = src + self.fluid_source(rho_q, a.X[:, sl], ctx.t)[0]
                 if self.fluid_forcing is not None:
                     src = src + np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
-                res["rho0_f"] = (np.einsum("eq,eqa->ea", w * (rate - src), N)
-                                 - np.einsum("eq,eqd,eqad->ea", w * DJ, gp, G))
+                flux = np.einsum("eq,eqd,eqad->ea", w * DJ, gp, G)
+                res["rho0_f"] = np.einsum("eq,eqa->ea", w * (rate("rho0_f", rho_q) - src), N) - flux
+                if terms is not None:
+                    terms["rho0_f"] = flux
             if ("rho0_f", "u") in jac:
                 gG = np.einsum("eqd,eqad->eqa", gp, G)
                 mats["rho0_f", "u"] = -np.einsum("eq,eqa,eqm->eam", w * DJ, gG, mB)
             if ("rho0_f", "rho0_f") in jac:
-                sw = weights(ctx.scheme, ctx.step)
                 c = np.full_like(rho_q, sw.a[0] / ctx.dt)
                 if self.fluid_source is not None:
                     c = c - self.fluid_source(rho_q, a.X[:, sl], ctx.t)[1]
@@ -374,6 +442,8 @@ class CoupledProblem:
             if "p" in want:
                 p_q = np.einsum("eqa,ea->eq", N, p_e)
                 res["p"] = np.einsum("eq,eqa->ea", w * (p_q - ph), N)
+                if terms is not None:
+                    terms["p"] = np.einsum("eq,eqa->ea", w * ph, N)
             if ("p", "p") in jac:
                 mats["p", "p"] = np.einsum("eq,eqa,eqb->eab", w, N, N)
             if ("p", "rho0_f") in jac:
@@ -390,11 +460,103 @@ class CoupledProblem:
                     dph = (phi[..., None] * (gB - gF[..., None] * mB / 3.0)
                            + (gFb / (3.0 * theta))[..., None] * dth)
                 mats["p", "u"] = -np.einsum("eq,eqa,eqm->eam", w, N, dph)
+
+        if self.solute is not None and ("rho_s" in want or any(k[0] == "rho_s" for k in jac)):
+            self._solute_terms(x, ctx, sl, want, jac, terms, res, mats, N, G, w, F, J, mB, B,
+                               rho_q, rs_q, rs_e, gp, Pi, sw, rate)
+        if self.collagen and ("rho0_c" in want or any(k[0] == "rho0_c" for k in jac)):
+            if "rho0_c" in want:
+                src = Pi.get("c", np.zeros_like(c_q))
+                res["rho0_c"] = np.einsum("eq,eqa->ea", w * (rate("rho0_c", c_q) - src), N)
+                if terms is not None:
+                    terms["rho0_c"] = np.einsum("eq,eqa->ea", w * src, N)
+            if ("rho0_c", "rho0_c") in jac:
+                mats["rho0_c", "rho0_c"] = np.einsum("eq,eqa,eqb->eab",
+                                                     w * (sw.a[0] / ctx.dt), N, N)
+        # reaction sources: -int dPi/dv dv w in the row of the species' block
+        for (sp_, v), d in dPi.items():
+            row, col = SPECIES_BLOCK[sp_], VARIABLE_BLOCK[v]
+            if (row, col) not in jac:
+                continue
+            if v == "J":
+                blk = -np.einsum("eq,eqa,eqm->eam", w * d * J, N, mB)
+            else:
+                blk = -np.einsum("eq,eqa,eqb->eab", w * d, N, N)
+            mats[row, col] = mats[row, col] + blk if (row, col) in mats else blk
         return res, mats
+
+    def _positive(self, q, name, sl, strict=True):
+        bad = ~np.isfinite(q) | ((q <= 0.0) if strict else (q < 0.0))
+        if np.any(bad):
+            e = sl.start + int(np.argwhere(bad)[0][0])
+            raise CoupledStateError(f"{name} {'<=' if strict else '<'} 0 in element {e} "
+                                    f"(min {np.nanmin(q):.4g} kg/m^3)", field=name, element=e)
+        return q
+
+    def _stress_content_block(self, Q, sl, F, J, theta, phi, Fb, B, mB, m9):
+        """int dS/dc : B_a N_b: the momentum balance's derivative with respect to a nodal
+        concentration c that the stress depends on pointwise (dP/dc = Q at Fbar), through
+        the F-bar stress S = phi P(Fbar) - (P(Fbar) : Fbar / 3) F^-T + projected term."""
+        a = self.asm
+        w, N = a.w[sl], a.N[sl]
+        Q = Q.reshape(F.shape[:2] + (9,))
+        if a.Pm is None:
+            return np.einsum("eq,eqx,eqxm,eqb->emb", w, Q, B, N)
+        ds = w * np.einsum("eqx,eqx->eq", Q, Fb.reshape(Q.shape)) / 3.0
+        T1 = (w * phi)[..., None] * Q - ds[..., None] * m9
+        K = np.einsum("eqx,eqxm,eqb->emb", T1, B, N)
+        coef = np.einsum("eqp,eq,eqb->epb", a.Pm[sl], ds / theta, N)
+        return K + np.einsum("ep,epm,epb->emb", J, mB, coef)
+
+    def _solute_terms(self, x, ctx, sl, want, jac, terms, res, mats, N, G, w, F, J, mB, B,
+                      rho_q, rs_q, rs_e, gp, Pi, sw, rate):
+        """The solute balance of ``reference.coupling.species`` and its Jacobian blocks."""
+        d = self.dim
+        D = self.solute.D
+        grs = np.einsum("eqad,ea->eqd", G, rs_e)
+        C = np.einsum("eqki,eqkj->eqij", F, F)
+        Ci = inv(C)
+        Kd = D * J[..., None, None] * Ci[..., :d, :d]                   # J D C^-1
+        Mf = (self.D_f * J)[..., None] * gp                              # M^f
+        flux = np.einsum("eqij,eqj->eqi", Kd, grs) - (J * rs_q / rho_q)[..., None] * Mf
+        if "rho_s" in want:
+            def detF(xs):
+                return np.linalg.det(self.asm.deformation_gradient(self.layout.split(xs)["u"], sl))
+            src = Pi.get("s", np.zeros_like(rs_q))
+            if self.solute.forcing is not None:
+                src = src + np.asarray(self.solute.forcing(self.asm.X[:, sl], ctx.t), float)
+            ft = np.einsum("eq,eqd,eqad->ea", w, flux, G)
+            res["rho_s"] = np.einsum("eq,eqa->ea", w * (rate("rho_s", rs_q, detF) - src), N) + ft
+            if terms is not None:
+                terms["rho_s"] = -ft
+        a0 = sw.a[0] / ctx.dt
+        if ("rho_s", "rho_s") in jac:
+            mats["rho_s", "rho_s"] = (
+                np.einsum("eq,eqa,eqb->eab", w * a0 * J, N, N)
+                + np.einsum("eq,eqij,eqbj,eqai->eab", w, Kd, G, G)
+                - np.einsum("eq,eqi,eqai,eqb->eab", w * J / rho_q, Mf, G, N))
+        if ("rho_s", "rho0_f") in jac:
+            mats["rho_s", "rho0_f"] = np.einsum("eq,eqi,eqai,eqb->eab",
+                                                w * J * rs_q / rho_q**2, Mf, G, N)
+        if ("rho_s", "p") in jac:
+            mats["rho_s", "p"] = -np.einsum("eq,eqbi,eqai->eab",
+                                            w * J * J * rs_q * self.D_f / rho_q, G, G)
+        if ("rho_s", "u") in jac:
+            n_m = B.shape[-1]
+            dF = B.reshape(F.shape[:2] + (3, 3, n_m))
+            dC = np.einsum("eqkim,eqkj->eqijm", dF, F)
+            dC = dC + np.swapaxes(dC, 2, 3)
+            dCi = -np.einsum("eqik,eqklm,eqlj->eqijm", Ci, dC, Ci)
+            dJCi = J[..., None, None, None] * (Ci[..., None] * mB[:, :, None, None, :] + dCi)
+            mats["rho_s", "u"] = (
+                np.einsum("eq,eqa,eqm->eam", w * a0 * rs_q * J, N, mB)
+                + D * np.einsum("eq,eqijm,eqj,eqai->eam", w, dJCi[:, :, :d, :d], grs, G)
+                - np.einsum("eq,eqm,eqi,eqai->eam",
+                            w * rs_q / rho_q * self.D_f * 2.0 * J * J, mB, gp, G))
 
     # ------------------------------------------------------------------ global
     def _scatter(self, name: str, Re_chunks) -> np.ndarray:
-        n = self.layout.sizes[NAMES.index(name)]
+        n = self.layout.sizes[self.names.index(name)]
         local = self.edofs[name] - self.layout.offsets[name]
         out = np.zeros(n)
         for sl, Re in Re_chunks:
@@ -417,7 +579,7 @@ class CoupledProblem:
                  blocks: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """{name: R_name} for the blocks asked for (all by default), Dirichlet rows
         k_b (x_d - g_d(t)). Raises :class:`CoupledStateError` on an inadmissible state."""
-        blocks = tuple(blocks or NAMES)
+        blocks = tuple(blocks or self.names)
         acc = {b: [] for b in blocks}
         for sl in self.asm.chunks():
             res, _ = self._element(x, ctx, sl, set(blocks), set())
@@ -446,12 +608,12 @@ class CoupledProblem:
         residual of a change of the unknown by its resolution c_b (:attr:`resolution`),
         so that a block at rest (p = 0 before any load) is not measured against zero."""
         out = {}
-        for b in NAMES:
+        for b in self.names:
             terms = {t: [] for t in range(3)}
             for sl in self.asm.chunks():
                 for t, Re in enumerate(self._element_terms(x, ctx, sl, b)):
                     terms[t].append((sl, Re))
-            free = np.ones(self.layout.sizes[NAMES.index(b)], dtype=bool)
+            free = np.ones(self.layout.sizes[self.names.index(b)], dtype=bool)
             free[self.constrained[b]] = False
             total = 0.0
             for t in range(3):
@@ -473,25 +635,19 @@ class CoupledProblem:
         return out
 
     def _element_terms(self, x, ctx, sl, b):
-        """The separate terms of block b's element residual (see :meth:`residual_scales`)."""
-        res, _ = self._element(x, ctx, sl, {b}, set())
-        a = self.asm
+        """The two terms whose difference is block b's element residual (see
+        :meth:`residual_scales`): u: int S : B + body force, body force; rho0_f: storage
+        and sources, flux; p: int p w, int p^ w; rho_s: storage and sources, flux;
+        rho0_c: storage, source."""
+        terms: dict = {}
+        res, _ = self._element(x, ctx, sl, {b}, set(), terms=terms)
         if b == "u":
+            a = self.asm
             body = (np.zeros_like(res["u"]) if self.body_force is None else
                     np.einsum("ieq,eqa,eq->eai", np.asarray(self.body_force(a.X[:, sl], ctx.t)),
                               a.N[sl], a.w[sl]).reshape(res["u"].shape))
             return [res["u"] + body, body]
-        parts = self.layout.split(x)
-        N, w = a.N[sl], a.w[sl]
-        if b == "p":
-            p_q = np.einsum("eqa,ea->eq", N, parts["p"][self.sdofs[sl]])
-            Mp = np.einsum("eq,eqa->ea", w * p_q, N)
-            return [Mp, Mp - res["p"]]
-        G = a.G[sl]
-        F = a.deformation_gradient(parts["u"], sl)
-        gp = np.einsum("eqad,ea->eqd", G, parts["p"][self.sdofs[sl]])
-        flux = np.einsum("eq,eqd,eqad->ea", w * self.D_f * np.linalg.det(F), gp, G)
-        return [res["rho0_f"] + flux, flux]
+        return [res[b] + terms[b], terms[b]]
 
     def dirichlet_scale(self, name: str, ctx: StepContext) -> float:
         """k_b of ``reference.fem.field``: mean |diagonal| of block b's Jacobian, computed
@@ -515,7 +671,7 @@ class CoupledProblem:
             o = 0
             for n in cols:
                 c_off[n] = o
-                o += self.layout.sizes[NAMES.index(n)]
+                o += self.layout.sizes[self.names.index(n)]
             n_cols = o
             R, C = [], []
             for (r, c) in pairs:
@@ -547,13 +703,14 @@ class CoupledProblem:
                             for n in rows if n in cols and self.constrained[n].size])
         return dr.apply(K, k)
 
-    def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...] = NAMES,
+    def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...] | None = None,
                  cols: tuple[str, ...] | None = None, *, drop: tuple = ()) -> sp.csr_matrix:
         """dR_rows/dx_cols (CSR, blocks in the given order), Dirichlet rows of the diagonal
         blocks k_b e_d (and zero in the off-diagonal blocks). ``drop``: (row, col) pairs
         left out (negative controls only)."""
+        rows = tuple(rows or self.names)
         cols = tuple(cols or rows)
-        pairs = [(r, c) for r in rows for c in cols if (r, c) in COUPLING_PAIRS
+        pairs = [(r, c) for r in rows for c in cols if (r, c) in self.pairs
                  and (r, c) not in drop]
         K = self._assemble(x, ctx, pairs, rows, cols)
         # constrained rows of blocks whose own column block is absent: zero them
@@ -598,8 +755,26 @@ class CoupledProblem:
 
     def total_fluid_mass(self, x: np.ndarray) -> float:
         """int rho0^f dV (axisymmetric: per radian), kg."""
-        rho = self.layout.split(x)["rho0_f"][self.sdofs]
-        return float(np.einsum("eq,eqa,ea->", self.asm.w, self.asm.N, rho))
+        return self.total_masses(x)["f"]
+
+    def total_masses(self, x: np.ndarray) -> dict[str, float]:
+        """{species: mass} over Omega_0 (axisymmetric: per radian), kg: fluid
+        int rho0^f dV, collagen int rho0^c dV (the given field when it is not an
+        unknown), solute int J rho^s dV."""
+        a = self.asm
+        parts = self.layout.split(x)
+
+        def integral(q):
+            return float(np.einsum("eq,eq->", a.w, q))
+
+        def at_q(name):
+            return np.einsum("eqa,ea->eq", a.N, parts[name][self.sdofs])
+        out = {"f": integral(at_q("rho0_f")),
+               "c": integral(at_q("rho0_c") if self.collagen else self._c)}
+        if self.solute is not None:
+            J = np.linalg.det(a.deformation_gradient(parts["u"]))
+            out["s"] = integral(J * at_q("rho_s"))
+        return out
 
 
 COUPLING_PAIRS = {("u", "u"), ("u", "rho0_f"), ("rho0_f", "u"), ("rho0_f", "rho0_f"),
@@ -613,9 +788,14 @@ class FixedStress:
     def __init__(self, problem: CoupledProblem, ctx: StepContext, ph, L, rho_k):
         self.pb, self.ctx, self.ph, self.L, self.rho_k = problem, ctx, ph, L, rho_k
 
+    @property
+    def names(self) -> tuple[str, ...]:
+        """The blocks of the transport step: every block but u, in the problem's order."""
+        return tuple(n for n in self.pb.names if n != "u")
+
     def residual(self, x: np.ndarray) -> dict[str, np.ndarray]:
         pb, a = self.pb, self.pb.asm
-        out = pb.residual(x, self.ctx, ("rho0_f",))
+        out = pb.residual(x, self.ctx, tuple(n for n in self.names if n != "p"))
         parts = pb.layout.split(x)
         N, w = a.N, a.w
         rho_q = np.einsum("eqa,ea->eq", N, parts["rho0_f"][pb.sdofs])
@@ -628,21 +808,22 @@ class FixedStress:
             R[d] = pb.dirichlet_scale("p", self.ctx) * (parts["p"][d]
                                                          - pb.dirichlet_values("p", self.ctx.t))
         out["p"] = R
-        return out
+        return {n: out[n] for n in self.names}
 
     def jacobian(self, x: np.ndarray) -> sp.csr_matrix:
         pb = self.pb
-        K = pb.jacobian(x, self.ctx, ("rho0_f", "p"), ("rho0_f", "p"),
-                        drop=(("p", "rho0_f"),))
+        names = self.names
+        K = pb.jacobian(x, self.ctx, names, names, drop=(("p", "rho0_f"),))
         a = pb.asm
         Ke = -np.einsum("eq,eqa,eqb->eab", a.w * self.L, a.N, a.N)
         n = pb.n_scalar
+        r0, c0 = n * names.index("p"), n * names.index("rho0_f")   # scalar blocks, size n
         rows = np.repeat(pb.sdofs, pb.sdofs.shape[1], axis=1).ravel()
         cols = np.tile(pb.sdofs, (1, pb.sdofs.shape[1])).ravel()
-        C = sp.csr_matrix((Ke.ravel(), (rows + n, cols)), shape=K.shape)
+        C = sp.csr_matrix((Ke.ravel(), (rows + r0, cols + c0)), shape=K.shape)
         d = pb.constrained["p"]
         if d.size:
             mask = np.ones(K.shape[0])
-            mask[d + n] = 0.0
+            mask[d + r0] = 0.0
             C = sp.diags(mask) @ C
         return (K + C).tocsr()

@@ -97,6 +97,12 @@ class WLCCollagen:
         return collagen_tangent(self.network, F, rho0_c=rho0_c, rho0_c_ini=rho0_c_ini,
                                 axes=axes, **self.options)
 
+    @property
+    def mass_exponent(self) -> int:
+        """m in P^c = (rho0^c/rho0^c_ini)^(m - 1/3) P^(F F^gc^-1): 1 for the mass-specific
+        energy (R2, default), 0 for the printed one."""
+        return 0 if self.options.get("scaling", "mass-specific") == "printed" else 1
+
 
 class PaperFluid:
     """The fluid partial stress of ``(Pf)`` with ``(cavitation)``, from ``reference.fluid``."""
@@ -210,6 +216,30 @@ class TissueModel:
         dh = fluid_mean_stress_derivative(J_star, kappa_f=self.kappa_f,
                                           cavitation=self.cavitation)
         return (-J * dh * J_star / rho)[..., None, None] * transpose(inv(F))
+
+    def collagen_content_derivative(self, F: np.ndarray, fields: QuadratureFields
+                                    ) -> tuple[np.ndarray, np.ndarray]:
+        """(dP/drho0^c, dp/drho0^c) at fixed F: the coupling of the momentum balance and of
+        the driving fluid stress to the collagen content (growth, ``(isotropicgrowth)``).
+
+        With P^c = (rho0^c/rho0^c_ini)^(m - 1/3) P^(F (rho0^c/rho0^c_ini)^(-1/3)) (m of the
+        collagen law's ``mass_exponent``, R2), dP^c/drho0^c = ((m - 1/3) P^c
+        - (1/3) A^c : F) / rho0^c, A^c = dP^c/dF. Upper bound: the fluid stress does not
+        depend on rho0^c. Lower bound ``(equalpr)``: dP = dP^c + (dP^c : F / 3) F^-T and
+        p = P^c : F / (3 J), so dp = dP^c : F / (3 J). Shapes (..., 3, 3) and (...,).
+        """
+        m = getattr(self.collagen, "mass_exponent", None)
+        if m is None:
+            raise NotImplementedError(f"{type(self.collagen).__name__} has no mass_exponent: "
+                                      f"the growth derivative dP^c/drho0^c is not known")
+        P_c = self._c(F, fields, "first_piola")
+        A_c = self._c(F, fields, "tangent")
+        c = np.asarray(fields.rho0_c, dtype=float)[..., None, None]
+        dPc = ((m - 1.0 / 3.0) * P_c - np.einsum("...iJkL,...kL->...iJ", A_c, F) / 3.0) / c
+        s = np.einsum("...ij,...ij->...", dPc, F) / 3.0
+        if self.fluid == "lower":
+            return dPc + s[..., None, None] * transpose(inv(F)), s / np.linalg.det(F)
+        return dPc, np.zeros(s.shape)
 
     def fluid_pressure(self, F: np.ndarray, fields: QuadratureFields
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -90,3 +90,18 @@ def test_resolution_check_rejects_a_misspelt_function():
     # negative control: a table entry naming a function that does not exist
     with pytest.raises(AttributeError):
         _resolve("reference.kinematics", "cavitation_splitt")
+
+
+COUPLED = [eq for eq in all_equations() if eq.module == "reference.coupling"]
+
+
+def test_coupled_problem_lists_its_equations():
+    labels = {eq.label for eq in COUPLED}
+    assert {"massbalance1", "fluidflux", "linearmombalance", "enzymekineticseq"} <= labels
+
+
+@pytest.mark.parametrize("eq", COUPLED, ids=lambda eq: f"coupling.{eq.function}")
+def test_every_coupled_entry_resolves_and_names_a_reading(eq):
+    assert callable(_resolve(eq.module, eq.function))
+    if eq.reading:
+        assert list(READINGS.glob(f"{eq.reading}-*.md")), f"no docs/readings/{eq.reading}-*.md"

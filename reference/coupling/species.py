@@ -1,0 +1,156 @@
+"""The solute and collagen of the coupled problem: the solute's data and the reactions.
+
+Solute unknown: the *current* concentration rho^s (kg per m^3 of current volume) as a nodal
+field on the reference mesh, balanced on Omega_0 in conservative form. Why rho^s and not
+rho0^s = J rho^s: rho^s is the variable of the bath condition (section ``curr-ref-mb``: a
+boundary in contact with a bath keeps its current concentration), of the paper's Fickian law
+m~^s = -D-bar grad rho^s (register R40, constant D-bar) and of the Michaelis-Menten rate
+(``(enzymekineticseq)``, register R7: rho^s per current volume). With rho0^s as the unknown
+the flux would need GRAD(rho0^s / J), a gradient of J, which a Q1 displacement gives only
+elementwise and O(1) wrong; with rho^s it is the nodal gradient. Mass is still conserved
+exactly: the storage term is d(J rho^s)/dt, and the test functions sum to one.
+
+``(massbalance1)`` for iota = s, pulled back from ``(massbalcurrsol)`` (M = J F^-1 m,
+d/dt at fixed X): d(J rho^s)/dt = Pi^s - DIV M^s with
+
+    M^s = M~^s + (rho0^s / rho0^f) M^f,     M~^s = -J D-bar C^-1 GRAD rho^s,
+
+the advection by the fluid flux M^f = D^f J GRAD p of the coupled fluid balance (the solute
+moves with the fluid, V^s = V~^s + V^f, section ``solutespecies``) and the pull-back of the
+current-configuration Fickian flux (J F^-1 D-bar F^-T = J D-bar C^-1 for an isotropic D-bar).
+Weak form (w scalar test functions, dV = dX or R dR dZ):
+
+    R_s = int (d(J rho^s)/dt - Pi^s - f_s) w dV
+          + int (J D-bar C^-1 GRAD rho^s - (J rho^s / rho0^f) M^f) . GRAD w dV + int Q_N w dA
+
+(Galerkin: the Peclet numbers of the paper's examples, |M^f / rho^f| h / D-bar, are far
+below one; the SUPG form of ``(stabilizedmassbal)`` is the current-configuration solver's,
+``reference.transport.solute``.) The current-configuration form is checked against this one
+in ``tests/coupling/test_species.py``.
+
+Collagen unknown rho0^c (kg per m^3 of reference volume, nodal, the L2 projection of the
+pointwise balance): ``(massbalance1)`` with M^c = 0, int (d rho0^c/dt - Pi^c) w dV = 0. It
+enters the mechanics through ``(isotropicgrowth)`` (F^gc = (rho0^c/rho0^c_ini)^(1/3) 1).
+
+Reactions (``reference.sources``; Pi per reference volume, ``(sourcebalance)`` by
+construction, every species evaluated at the same quadrature points so that the discrete
+sum of the sources vanishes too):
+
+- :class:`MichaelisMenten` ``(enzymekineticseq)`` (reading R7: pi per current volume,
+  Pi = J pi): Pi^s = -J k_max rho_cell rho^s / (rho^s_m + rho^s), Pi^c = -Pi^s;
+- :class:`FirstOrderFluid` (section ``swelling``): Pi^f = -k^f (rho0^f - rho0^f_ini),
+  Pi^c = -Pi^f.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from reference import sources
+from reference.registry import Equation
+
+EQUATIONS = (
+    Equation("massbalance1", "solute balance on Omega_0 in the current concentration, "
+             "d(J rho^s)/dt = Pi^s - DIV M^s", "problem.CoupledProblem._solute_terms",
+             reading="R40"),
+    Equation("massbalcurrsol", "pulled-back advective and Fickian solute fluxes",
+             "problem.CoupledProblem._solute_terms", reading="R40"),
+    Equation("massbalance1", "collagen balance d rho0^c/dt = Pi^c (M^c = 0)",
+             "problem.CoupledProblem.residual"),
+    Equation("enzymekineticseq", "Michaelis-Menten solute -> collagen, Pi = J pi",
+             "species.MichaelisMenten.rates", reading="R7"),
+    Equation("sourcebalance", "first-order fluid -> collagen exchange",
+             "species.FirstOrderFluid.rates"),
+)
+
+
+@dataclass(frozen=True)
+class Solute:
+    """The solute of a coupled problem.
+
+    D : isotropic current-configuration diffusivity D-bar^s, m^2/s (Table ``parameters``:
+        1e-9; register R40).
+    rho_ref : a concentration scale, kg/m^3 (the resolution of the unknown is 1e-9 of it).
+    forcing : (X, t) -> (e, q), kg/m^3/s per reference volume, optional (manufactured
+        solutions).
+    """
+
+    D: float
+    rho_ref: float = 1.0
+    forcing: Callable | None = None
+
+    def __post_init__(self):
+        if not (np.isfinite(self.D) and self.D > 0):
+            raise ValueError(f"Solute D must be finite and > 0, got {self.D!r}")
+        if not (np.isfinite(self.rho_ref) and self.rho_ref > 0):
+            raise ValueError(f"Solute rho_ref must be finite and > 0, got {self.rho_ref!r}")
+
+
+VARIABLES = ("J", "rho0_f", "rho_s", "rho0_c")
+"""What a reaction rate may depend on at a quadrature point (J = det F)."""
+
+SPECIES_BLOCK = {"f": "rho0_f", "s": "rho_s", "c": "rho0_c"}
+"""The block whose balance carries each species' source."""
+
+VARIABLE_BLOCK = {"J": "u", "rho0_f": "rho0_f", "rho_s": "rho_s", "rho0_c": "rho0_c"}
+"""The block each rate variable comes from."""
+
+
+@dataclass(frozen=True)
+class MichaelisMenten:
+    """``(enzymekineticseq)``, reading R7 (current configuration): solute -> collagen.
+
+    rho_cell (kg/m^3), k_max (1/s), rho_s_m (kg/m^3, half-saturation)."""
+
+    rho_cell: float
+    k_max: float
+    rho_s_m: float
+    species = ("s", "c")
+    needs = ("rho_s", "rho0_c")
+    depends = ("rho_s", "J")
+
+    def rates(self, q: dict) -> tuple[dict, dict]:
+        """({species: Pi}, {(species, variable): dPi/dvariable}) at the quadrature points."""
+        J, rs = q["J"], q["rho_s"]
+        kw = dict(rho_cell=self.rho_cell, k_max=self.k_max, rho_s_m=self.rho_s_m)
+        pi_s = sources.michaelis_menten(rho_s=rs, reading="current", **kw).s
+        dpi = sources.michaelis_menten_derivative(rho_s=rs, **kw)
+        Pi = {"s": J * pi_s, "c": -J * pi_s}
+        dPi = {("s", "rho_s"): J * dpi, ("c", "rho_s"): -J * dpi,
+               ("s", "J"): pi_s, ("c", "J"): -pi_s}
+        return Pi, dPi
+
+
+@dataclass(frozen=True)
+class FirstOrderFluid:
+    """Section ``swelling``: Pi^f = -k^f (rho0^f - rho0^f_ini), Pi^c = -Pi^f.
+
+    k_f (1/s), rho0_f_ini (kg/m^3)."""
+
+    k_f: float
+    rho0_f_ini: float
+    species = ("f", "c")
+    needs = ("rho0_c",)
+    depends = ("rho0_f",)
+
+    def rates(self, q: dict) -> tuple[dict, dict]:
+        s = sources.first_order_fluid_sink(rho0_f=q["rho0_f"], rho0_f_ini=self.rho0_f_ini,
+                                           k_f=self.k_f)
+        d = sources.first_order_fluid_sink_derivative(k_f=self.k_f) * np.ones_like(q["rho0_f"])
+        return {"f": s.f, "c": s.c}, {("f", "rho0_f"): d, ("c", "rho0_f"): -d}
+
+
+def reaction_rates(reactions, q: dict) -> tuple[dict, dict]:
+    """Sum of the reactions' rates and derivatives (missing entries are zero)."""
+    Pi: dict = {}
+    dPi: dict = {}
+    for r in reactions:
+        a, b = r.rates(q)
+        for k, v in a.items():
+            Pi[k] = Pi.get(k, 0.0) + v
+        for k, v in b.items():
+            dPi[k] = dPi.get(k, 0.0) + v
+    return Pi, dPi
