@@ -13,5 +13,14 @@ state over the reference domain, and the solvers of a coupled step.
 """
 
 from reference.coupling import problem, species  # noqa: E402  (the EQUATIONS below)
+from reference.coupling.march import CoupledRun, CoupledStepError, march  # noqa: E402
+from reference.coupling.problem import (Constraint, CoupledProblem,  # noqa: E402
+                                        CoupledStateError, Load)
+from reference.coupling.solvers import SOLVERS, solve_step  # noqa: E402
+from reference.coupling.species import FirstOrderFluid, MichaelisMenten, Solute  # noqa: E402
 
 EQUATIONS = tuple(problem.EQUATIONS) + tuple(species.EQUATIONS)
+
+__all__ = ["Constraint", "CoupledProblem", "CoupledRun", "CoupledStateError",
+           "CoupledStepError", "EQUATIONS", "FirstOrderFluid", "Load", "MichaelisMenten",
+           "SOLVERS", "Solute", "march", "solve_step"]
