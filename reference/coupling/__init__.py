@@ -17,10 +17,11 @@ from reference.coupling.march import CoupledRun, CoupledStepError, march  # noqa
 from reference.coupling.problem import (Constraint, CoupledProblem,  # noqa: E402
                                         CoupledStateError, Load)
 from reference.coupling.solvers import SOLVERS, solve_step  # noqa: E402
-from reference.coupling.species import FirstOrderFluid, MichaelisMenten, Solute  # noqa: E402
+from reference.coupling.species import (FirstOrderFluid, MichaelisMenten, Solute,  # noqa: E402
+                                        StrainEnergy)
 
 EQUATIONS = tuple(problem.EQUATIONS) + tuple(species.EQUATIONS)
 
 __all__ = ["Constraint", "CoupledProblem", "CoupledRun", "CoupledStateError",
            "CoupledStepError", "EQUATIONS", "FirstOrderFluid", "Load", "MichaelisMenten",
-           "SOLVERS", "Solute", "march", "solve_step"]
+           "SOLVERS", "Solute", "StrainEnergy", "march", "solve_step"]

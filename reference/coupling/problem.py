@@ -374,7 +374,8 @@ class CoupledProblem:
         Pi, dPi = ({}, {})
         if self.reactions:
             Pi, dPi = reaction_rates(self.reactions,
-                                     {"J": J, "rho0_f": rho_q, "rho_s": rs_q, "rho0_c": c_q})
+                                     {"J": J, "rho0_f": rho_q, "rho_s": rs_q, "rho0_c": c_q,
+                                      "Fbar": Fb, "fields": fields, "model": self.model})
 
         if "u" in want or ("u", "u") in jac:
             S, T = element_stress_and_tangent(F, w, self.model, fields,
@@ -449,16 +450,7 @@ class CoupledProblem:
             if ("p", "rho0_f") in jac:
                 mats["p", "rho0_f"] = -np.einsum("eq,eqa,eqb->eab", w * dph_drho, N, N)
             if ("p", "u") in jac:
-                g9 = dph_dF.reshape(F.shape[:2] + (9,))
-                gB = np.einsum("eqx,eqxm->eqm", g9, B)
-                if a.Pm is None:
-                    dph = gB
-                else:
-                    gF = np.einsum("eqx,eqx->eq", g9, F.reshape(g9.shape))
-                    gFb = np.einsum("eqx,eqx->eq", g9, Fb.reshape(g9.shape))
-                    dth = np.einsum("eqr,er,erm->eqm", a.Pm[sl], J, mB)
-                    dph = (phi[..., None] * (gB - gF[..., None] * mB / 3.0)
-                           + (gFb / (3.0 * theta))[..., None] * dth)
+                dph = self._fbar_chain(dph_dF, sl, F, J, theta, phi, Fb, B, mB)
                 mats["p", "u"] = -np.einsum("eq,eqa,eqm->eam", w, N, dph)
 
         if self.solute is not None and ("rho_s" in want or any(k[0] == "rho_s" for k in jac)):
@@ -480,10 +472,28 @@ class CoupledProblem:
                 continue
             if v == "J":
                 blk = -np.einsum("eq,eqa,eqm->eam", w * d * J, N, mB)
+            elif v == "Fbar":
+                dd = self._fbar_chain(d, sl, F, J, theta, phi, Fb, B, mB)
+                blk = -np.einsum("eq,eqa,eqm->eam", w, N, dd)
             else:
                 blk = -np.einsum("eq,eqa,eqb->eab", w * d, N, N)
             mats[row, col] = mats[row, col] + blk if (row, col) in mats else blk
         return res, mats
+
+    def _fbar_chain(self, g, sl, F, J, theta, phi, Fb, B, mB):
+        """d s / d u_m (e, q, m) of a pointwise scalar s(Fbar) with ds/dFbar = g
+        (e, q, 3, 3), through dFbar = phi (dF - F (F^-T : dF)/3) + Fbar/(3 theta)
+        Pm[J F^-T : dF] (plain F: dFbar = dF)."""
+        a = self.asm
+        g9 = g.reshape(F.shape[:2] + (9,))
+        gB = np.einsum("eqx,eqxm->eqm", g9, B)
+        if a.Pm is None:
+            return gB
+        gF = np.einsum("eqx,eqx->eq", g9, F.reshape(g9.shape))
+        gFb = np.einsum("eqx,eqx->eq", g9, Fb.reshape(g9.shape))
+        dth = np.einsum("eqr,er,erm->eqm", a.Pm[sl], J, mB)
+        return (phi[..., None] * (gB - gF[..., None] * mB / 3.0)
+                + (gFb / (3.0 * theta))[..., None] * dth)
 
     def _positive(self, q, name, sl, strict=True):
         bad = ~np.isfinite(q) | ((q <= 0.0) if strict else (q < 0.0))

@@ -39,7 +39,11 @@ sum of the sources vanishes too):
 - :class:`MichaelisMenten` ``(enzymekineticseq)`` (reading R7: pi per current volume,
   Pi = J pi): Pi^s = -J k_max rho_cell rho^s / (rho^s_m + rho^s), Pi^c = -Pi^s;
 - :class:`FirstOrderFluid` (section ``swelling``): Pi^f = -k^f (rho0^f - rho0^f_ini),
-  Pi^c = -Pi^f.
+  Pi^c = -Pi^f;
+- :class:`StrainEnergy` ``(strainsrc)`` (register R8: rate constant k_psi, a donor
+  species): Pi^c = k_psi [(rho0^c/rho0^c_ini)^(-m) psi_F - psi_F*], Pi^donor = -Pi^c, with
+  psi_F the collagen's mass-specific strain energy (R2, R21) at the F-bar deformation the
+  momentum balance uses.
 """
 
 from __future__ import annotations
@@ -64,6 +68,8 @@ EQUATIONS = (
              "species.MichaelisMenten.rates", reading="R7"),
     Equation("sourcebalance", "first-order fluid -> collagen exchange",
              "species.FirstOrderFluid.rates"),
+    Equation("strainsrc", "strain-energy collagen source at Fbar, with k_psi and a donor",
+             "species.StrainEnergy.rates", reading="R8"),
 )
 
 
@@ -89,13 +95,15 @@ class Solute:
             raise ValueError(f"Solute rho_ref must be finite and > 0, got {self.rho_ref!r}")
 
 
-VARIABLES = ("J", "rho0_f", "rho_s", "rho0_c")
-"""What a reaction rate may depend on at a quadrature point (J = det F)."""
+VARIABLES = ("J", "Fbar", "rho0_f", "rho_s", "rho0_c")
+"""What a reaction rate may depend on at a quadrature point (J = det F; Fbar the F-bar
+deformation gradient of the momentum balance, a derivative dPi/dFbar is (..., 3, 3))."""
 
 SPECIES_BLOCK = {"f": "rho0_f", "s": "rho_s", "c": "rho0_c"}
 """The block whose balance carries each species' source."""
 
-VARIABLE_BLOCK = {"J": "u", "rho0_f": "rho0_f", "rho_s": "rho_s", "rho0_c": "rho0_c"}
+VARIABLE_BLOCK = {"J": "u", "Fbar": "u", "rho0_f": "rho0_f", "rho_s": "rho_s",
+                  "rho0_c": "rho0_c"}
 """The block each rate variable comes from."""
 
 
@@ -141,6 +149,56 @@ class FirstOrderFluid:
                                            k_f=self.k_f)
         d = sources.first_order_fluid_sink_derivative(k_f=self.k_f) * np.ones_like(q["rho0_f"])
         return {"f": s.f, "c": s.c}, {("f", "rho0_f"): d, ("c", "rho0_f"): -d}
+
+
+@dataclass(frozen=True)
+class StrainEnergy:
+    """``(strainsrc)``, register R8: Pi^c = k_psi [(rho0^c/rho0^c_ini)^(-m) psi_F - psi_F*],
+    Pi^donor = -Pi^c.
+
+    k_psi (kg s/m^5), psi_F_star (J/kg), m (-), donor "f" or "s". psi_F is the collagen's
+    mass-specific strain energy W(F^e)/rho0^c_ini relative to F^e = 1 (R2, R21) of the
+    problem's collagen law at Fbar; with it dpsi_F/dFbar = P^c/rho0^c and
+    dpsi_F/drho0^c = -(P^c : Fbar)/(3 rho0^c^2) (F^e = Fbar (rho0^c/rho0^c_ini)^(-1/3)).
+    Only the mass-specific energy scaling (R2's default) is supported.
+    """
+
+    k_psi: float
+    psi_F_star: float
+    m: float = 0.0
+    donor: str = "f"
+    needs = ("rho0_c",)
+    depends = ("Fbar", "rho0_c")
+
+    def __post_init__(self):
+        if self.donor not in sources.DONOR_SPECIES:
+            raise ValueError(f"StrainEnergy donor must be one of {sources.DONOR_SPECIES}, "
+                             f"got {self.donor!r}")
+
+    @property
+    def species(self) -> tuple[str, ...]:
+        return ("c", self.donor)
+
+    def rates(self, q: dict) -> tuple[dict, dict]:
+        from reference.collagen import collagen_mass_specific_energy
+
+        model, f, Fb, c = q["model"], q["fields"], q["Fbar"], q["rho0_c"]
+        law = model.collagen
+        if getattr(law, "mass_exponent", None) != 1:
+            raise ValueError("StrainEnergy needs the mass-specific collagen energy (R2)")
+        psi = collagen_mass_specific_energy(law.network, Fb, rho0_c=c, rho0_c_ini=f.rho0_c_ini,
+                                            axes=f.axes, **law.options)
+        kw = dict(rho0_c=c, rho0_c_ini=f.rho0_c_ini, psi_F=psi, m=self.m, k_psi=self.k_psi)
+        Pi = sources.strain_energy_source(psi_F_star=self.psi_F_star, donor=self.donor, **kw)
+        P_c = law.first_piola(Fb, rho0_c=c, rho0_c_ini=f.rho0_c_ini, axes=f.axes)
+        ratio_m = self.k_psi * (c / np.asarray(f.rho0_c_ini, float)) ** (-self.m)
+        dpsi_dc = -np.einsum("...ij,...ij->...", P_c, Fb) / (3.0 * c * c)
+        d_c = sources.strain_energy_source_derivative(**kw) + ratio_m * dpsi_dc
+        d_F = (ratio_m / c)[..., None, None] * P_c
+        dn = self.donor
+        return ({"c": Pi.c, dn: getattr(Pi, dn)},
+                {("c", "rho0_c"): d_c, (dn, "rho0_c"): -d_c,
+                 ("c", "Fbar"): d_F, (dn, "Fbar"): -d_F})
 
 
 def reaction_rates(reactions, q: dict) -> tuple[dict, dict]:

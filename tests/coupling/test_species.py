@@ -19,7 +19,7 @@ from scipy.sparse.linalg import spsolve
 
 from reference.coupling.problem import Constraint, CoupledProblem, CoupledStateError
 from reference.coupling.solvers import SOLVERS, solve_step
-from reference.coupling.species import FirstOrderFluid, MichaelisMenten, Solute
+from reference.coupling.species import FirstOrderFluid, MichaelisMenten, Solute, StrainEnergy
 from reference.fem.field import StepContext
 from reference.fem.spaces import rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
@@ -29,12 +29,16 @@ TOL = 1e-5      # relative, central differences with eps = 1e-5 of each field's 
 H = 1e-3        # m, the side of the test domain
 
 
-def reactions():
+def reactions(donor="f"):
+    """All three reaction laws at once (psi_F = 0.05-0.48 J/kg in the random state, so the
+    strain-energy rate is 0.2-2 kg/m^3/s, the others ~0.1-1)."""
     return (MichaelisMenten(rho_cell=2.0, k_max=0.05, rho_s_m=0.5),
-            FirstOrderFluid(k_f=0.07, rho0_f_ini=500.0))
+            FirstOrderFluid(k_f=0.07, rho0_f_ini=500.0),
+            StrainEnergy(k_psi=5.0, psi_F_star=0.01, m=2.0, donor=donor))
 
 
-def build(fluid="upper", order=1, formulation="fbar", n=3, constraints=None, D_f=1e-10):
+def build(fluid="upper", order=1, formulation="fbar", n=3, constraints=None, D_f=1e-10,
+          donor="f"):
     mesh = rectangle_mesh(n, n, lx=H, ly=H, x0=2e-4)
     model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=2e4)
     if constraints is None:
@@ -46,7 +50,7 @@ def build(fluid="upper", order=1, formulation="fbar", n=3, constraints=None, D_f
                                            "rho0_c_ini": 500.0, "rho0_f_sat": 500.0},
                           constraints=constraints, formulation=formulation,
                           solute=Solute(D=1e-9, rho_ref=1.0), collagen=True,
-                          reactions=reactions())
+                          reactions=reactions(donor))
 
 
 def random_state(pb, seed):
@@ -82,11 +86,12 @@ def block_errors(pb, x, ctx, drop=()):
     return out
 
 
-@pytest.mark.parametrize("order,fluid,formulation", [
-    (1, "upper", "fbar"), (1, "lower", "fbar"), (2, "upper", "plain"), (1, "lower", "plain")])
+@pytest.mark.parametrize("order,fluid,formulation,donor", [
+    (1, "upper", "fbar", "f"), (1, "lower", "fbar", "s"), (2, "upper", "plain", "s"),
+    (1, "lower", "plain", "f")])
 def test_every_block_with_solute_and_collagen_matches_central_differences(order, fluid,
-                                                                        formulation):
-    pb = build(fluid, order, formulation)
+                                                                        formulation, donor):
+    pb = build(fluid, order, formulation, donor=donor)
     x = random_state(pb, 1)
     ctx = StepContext(t=0.5, dt=0.1, scheme="bdf2", step=2, history=(x * 0.999, x * 0.998))
     errs = block_errors(pb, x, ctx)
@@ -274,3 +279,19 @@ def test_reference_current_comparison_sees_a_wrong_pull_back(monkeypatch):
     with pytest.raises(AssertionError):
         test_reference_solute_form_equals_the_current_configuration_solver("be")
     assert calls["n"] > 0
+
+
+def test_negative_control_strain_energy_without_its_deformation_derivative(monkeypatch):
+    """Dropping dPi/dFbar of ``(strainsrc)`` (the F-bar chain of the source) is seen in the
+    (rho0_c, u) block although Michaelis-Menten also fills it (through J)."""
+    orig = StrainEnergy.rates
+
+    def no_F(self, q):
+        Pi, dPi = orig(self, q)
+        return Pi, {k: v for k, v in dPi.items() if k[1] != "Fbar"}
+    pb = build()
+    x = random_state(pb, 1)
+    ctx = StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=(x * 0.999,))
+    assert block_errors(pb, x, ctx)["rho0_c", "u"] < TOL
+    monkeypatch.setattr(StrainEnergy, "rates", no_F)
+    assert block_errors(pb, x, ctx)["rho0_c", "u"] > 1e2 * TOL
