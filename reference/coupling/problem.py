@@ -149,6 +149,7 @@ class CoupledProblem:
         current solute concentration, ``reference.coupling.species``), optional.
     collagen : True adds the block ``rho0_c`` (collagen an unknown, growth from it;
         ``fields["rho0_c"]`` is then only its initial value).
+    collagen_forcing : (X, t) -> (e, q), kg/m^3/s, optional (manufactured solutions).
     reactions : sources of ``reference.coupling.species`` (MichaelisMenten,
         FirstOrderFluid); every species they produce or consume must be an unknown.
     fluid_supply : t -> (n_scalar,) assembled vector int q w dA (kg/s, axisymmetric per
@@ -171,6 +172,7 @@ class CoupledProblem:
     fluid_supply: Callable | None = None
     solute: Solute | None = None
     collagen: bool = False
+    collagen_forcing: Callable | None = None
     reactions: tuple = ()
     axes: Any = "cylindrical"
     formulation: str = "fbar"
@@ -459,6 +461,8 @@ class CoupledProblem:
         if self.collagen and ("rho0_c" in want or any(k[0] == "rho0_c" for k in jac)):
             if "rho0_c" in want:
                 src = Pi.get("c", np.zeros_like(c_q))
+                if self.collagen_forcing is not None:
+                    src = src + np.asarray(self.collagen_forcing(a.X[:, sl], ctx.t), float)
                 res["rho0_c"] = np.einsum("eq,eqa->ea", w * (rate("rho0_c", c_q) - src), N)
                 if terms is not None:
                     terms["rho0_c"] = np.einsum("eq,eqa->ea", w * src, N)
@@ -579,11 +583,18 @@ class CoupledProblem:
             f += float(g(t)) * vec
         return f
 
-    def _supply_at(self, t: float) -> np.ndarray:
-        q = np.asarray(self.fluid_supply(t), dtype=float)
+    def _supply_at(self, t: float, name: str = "rho0_f") -> np.ndarray:
+        fn = self.fluid_supply if name == "rho0_f" else self.solute.supply
+        q = np.asarray(fn(t), dtype=float)
         if q.shape != (self.n_scalar,):
-            raise ValueError(f"fluid_supply must return shape ({self.n_scalar},), got {q.shape}")
+            raise ValueError(f"the supply of {name!r} must return shape ({self.n_scalar},), "
+                             f"got {q.shape}")
         return q
+
+    def _has_supply(self, name: str) -> bool:
+        if name == "rho0_f":
+            return self.fluid_supply is not None
+        return name == "rho_s" and self.solute is not None and self.solute.supply is not None
 
     def residual(self, x: np.ndarray, ctx: StepContext,
                  blocks: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
@@ -601,8 +612,8 @@ class CoupledProblem:
             R = self._scatter(b, acc[b])
             if b == "u" and self._loads:
                 R -= self._loads_at(ctx.t)
-            if b == "rho0_f" and self.fluid_supply is not None:
-                R -= self._supply_at(ctx.t)
+            if self._has_supply(b):
+                R -= self._supply_at(ctx.t, b)
             d = self.constrained[b]
             if d.size:
                 R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d] - self.dirichlet_values(b, ctx.t))
@@ -631,8 +642,8 @@ class CoupledProblem:
                     v = self._scatter(b, terms[t])
                     if b == "u" and t == 1 and self._loads:
                         v = v + self._loads_at(ctx.t)
-                    if b == "rho0_f" and t == 1 and self.fluid_supply is not None:
-                        v = v + self._supply_at(ctx.t)
+                    if t == 1 and self._has_supply(b):
+                        v = v + self._supply_at(ctx.t, b)
                     total += float(np.linalg.norm(v[free]))
             d = self.constrained[b]
             if d.size:                  # the Dirichlet rows k_b (x_d - g_d): both terms

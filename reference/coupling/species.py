@@ -82,11 +82,14 @@ class Solute:
     rho_ref : a concentration scale, kg/m^3 (the resolution of the unknown is 1e-9 of it).
     forcing : (X, t) -> (e, q), kg/m^3/s per reference volume, optional (manufactured
         solutions).
+    supply : t -> (n_scalar,) assembled vector int q w dA (kg/s, axisymmetric per
+        radian) added to the right-hand side, optional (interface sources).
     """
 
     D: float
     rho_ref: float = 1.0
     forcing: Callable | None = None
+    supply: Callable | None = None
 
     def __post_init__(self):
         if not (np.isfinite(self.D) and self.D > 0):

@@ -37,7 +37,7 @@ def reactions(donor="f"):
             StrainEnergy(k_psi=5.0, psi_F_star=0.01, m=2.0, donor=donor))
 
 
-def build(fluid="upper", order=1, formulation="fbar", n=3, constraints=None, D_f=1e-10,
+def build(fluid="upper", order=1, formulation="fbar", n=3, constraints=None, D_f=1e-8,
           donor="f"):
     mesh = rectangle_mesh(n, n, lx=H, ly=H, x0=2e-4)
     model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=2e4)
