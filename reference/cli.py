@@ -4,7 +4,8 @@
     growthref converge --list           the registered convergence studies
     growthref converge STUDY [--quick] [--json PATH] [--plot PATH]
     growthref crosscheck fipy [--json PATH] [--plot PATH]
-    growthref run SCENE [--json PATH] [--csv PATH] [--plot PATH]
+    growthref run SCENE [--quick] [--json PATH] [--csv PATH] [--plot PATH]
+    growthref run confined-compression [--quick] --out DIR
 """
 
 from __future__ import annotations
@@ -69,14 +70,24 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
+    import inspect
+
     from verification.scenes import SCENES
 
     if args.scene not in SCENES:
         print(f"growthref: unknown scene {args.scene!r}; known: {', '.join(sorted(SCENES))}",
               file=sys.stderr)
         return 2
-    return SCENES[args.scene](json_path=args.json, csv_path=args.csv, plot_path=args.plot,
-                              quick=args.quick)
+    kwargs = dict(json_path=args.json, csv_path=args.csv, plot_path=args.plot, quick=args.quick)
+    if args.out is not None:
+        if "out_dir" not in inspect.signature(SCENES[args.scene]).parameters:
+            takes = sorted(n for n, f in SCENES.items()
+                           if "out_dir" in inspect.signature(f).parameters)
+            print(f"growthref: scene {args.scene!r} does not take --out; use --json, --csv "
+                  f"and --plot (--out: {', '.join(takes)})", file=sys.stderr)
+            return 2
+        kwargs["out_dir"] = args.out
+    return SCENES[args.scene](**kwargs)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -108,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--json")
     p.add_argument("--csv")
     p.add_argument("--plot")
+    p.add_argument("--out", metavar="DIR",
+                   help="write DIR/summary.json, DIR/history.csv and a PNG (scenes that take it)")
     p.set_defaults(func=_cmd_run)
 
     args = parser.parse_args(argv)

@@ -56,3 +56,38 @@ def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, o
     return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
                           D_f=D_f, fields={"rho0_c": RHO, "rho0_c_ini": RHO,
                                            "rho0_f_sat": RHO}, constraints=cons)
+
+
+def constriction_problem_3d(*, fluid: str = "upper", n_radial: int = 8, n_axial: int = 20,
+                            kappa_f: float = TENDON.kappa_f, D_f: float = TENDON.D_f
+                            ) -> CoupledProblem:
+    """The constriction on the full 3D cylinder (``reference.fem.meshes.cylinder_mesh``,
+    Q1 hexahedra; n_radial = 8, n_axial = 20 is the 3840-hexahedron mesh of
+    ``verification.bench_mechanics``, 13,167 displacement dofs), z in [0, H].
+
+    Load: the lateral face moves radially, u = -lambda(t) eps(Z) (X, Y, 0) with eps of
+    :func:`strain_profile` (both in-plane components prescribed, u_z free); the centre of
+    the bottom face is held axially (section ``pinching``: "We keep the centre of the
+    bottom face of the tendon fixed"). Bath p = 0 on every face (top, bottom, lateral).
+    Cylindrical unit-cell axes (c along e_z, R20/R70)."""
+    from reference.fem.meshes import cylinder_mesh
+
+    mesh = cylinder_mesh(n_radial=n_radial, n_axial=n_axial)
+    model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=kappa_f)
+    tol = 1e-9 * H
+    radius = float(np.max(np.hypot(mesh.p[0], mesh.p[1])))
+
+    def lateral(X):
+        return np.abs(np.hypot(X[0], X[1]) - radius) < 1e-6 * radius
+
+    def centre(X):
+        return (np.hypot(X[0], X[1]) < tol) & (np.abs(X[2]) < tol)
+
+    cons = [Constraint("u", lateral, lambda X, t: -load_factor(t) * strain_profile(X[2]) * X[0], 0),
+            Constraint("u", lateral, lambda X, t: -load_factor(t) * strain_profile(X[2]) * X[1], 1),
+            Constraint("u", centre, 0.0, 2),
+            Constraint("p", lateral, 0.0),
+            Constraint("p", lambda X: (np.abs(X[2]) < tol) | (np.abs(X[2] - H) < tol), 0.0)]
+    return CoupledProblem(mesh=mesh, geometry="3d", order=1, model=model, D_f=D_f,
+                          fields={"rho0_c": RHO, "rho0_c_ini": RHO, "rho0_f_sat": RHO},
+                          constraints=cons)

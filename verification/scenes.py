@@ -31,6 +31,7 @@ from collections.abc import Callable
 import numpy as np
 
 from reference.parameters import GEOMETRY, TENDON
+from verification.confined import run_confined
 from verification.convergence import save_figure_atomic, write_json_atomic
 from verification.provenance import provenance
 from verification.uniaxial import COUPLINGS, UniaxialCase, grown, locking_stretch, uniaxial_curve
@@ -365,7 +366,8 @@ def _print_table(results, growth, worst, passed) -> None:
           f"({'<=' if passed else '>'} {FE_RTOL:g}): {'PASS' if passed else 'FAIL'}")
 
 
-SCENES: dict[str, Callable[..., int]] = {"uniaxial": run_uniaxial}
+SCENES: dict[str, Callable[..., int]] = {"uniaxial": run_uniaxial,
+                                         "confined-compression": run_confined}
 
 
 def main() -> int:

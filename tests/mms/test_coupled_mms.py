@@ -158,19 +158,21 @@ def test_cavitated_fraction(geometry):
         assert np.all(c.pressure(X, t)[cav] == 0.0) and np.all(c.pressure(X, t)[~cav] < 0)
 
 
-def test_interface_source_is_the_flux_jump():
+@pytest.mark.parametrize("geometry", ["axisymmetric", "3d"])
+def test_interface_source_is_the_flux_jump(geometry):
     """f_Gamma = (M^+ - M^-) . n on z = 1/2 (+: cavitated, n = GRAD s/|GRAD s|) from
     one-sided evaluations of the flux; 0 for the lower bound."""
-    c = case("axisymmetric", "upper")
-    X = points("axisymmetric", 30, 8)
-    X[1] = 0.5
+    c = case(geometry, "upper")
+    X = points(geometry, 30, 8)
+    X[-1] = 0.5
     t, e = 0.4, 1e-9
     n = fd_grad(c.level_set, X, t)
     n /= np.linalg.norm(n, axis=0)
     jump = np.einsum("i...,i...->...", c.flux(X + e * n, t) - c.flux(X - e * n, t), n)
     fg = c.interface_source(X, t)
     assert np.all(fg < 0) and np.allclose(fg, jump, rtol=1e-6)
-    assert np.all(case("axisymmetric", "lower").interface_source(X, t) == 0.0)
+    if geometry == "axisymmetric":
+        assert np.all(case("axisymmetric", "lower").interface_source(X, t) == 0.0)
 
 
 def test_negative_control_flux_without_J():
