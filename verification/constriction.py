@@ -10,8 +10,11 @@ face u_r(R0, Z, t) = -lambda(t) eps(Z) R0, eps(Z) = 0.10 (1 - |2 Z / H - 1|) (10
 mid-plane, 0 at the top), lambda(t) = min(t / 1 s, 1).
 
 Bath (section ``curr-ref-mb``): rho^f = 500 kg/m^3 = rho0_sat on the current boundary, i.e.
-p = h(rho0_sat / rho_bath) = 0 on the top and lateral faces (default: all faces bathed but
-the symmetry plane). Initial state: u = 0, rho0^f = rho0^c = 500 kg/m^3, p = 0.
+(upper bound) p = h(rho0_sat / rho_bath) = 0 on the top and lateral faces (default: all
+faces bathed but the symmetry plane), a condition that replaces the fluid balance's rows
+there (``CoupledProblem.bath``: the boundary drains). Lower bound: p = tr(sigma^c)/3 is the
+mechanics', so the bath is rho0^f = 500 kg/m^3 on those faces (the reference bath of
+register R60; the current one would be rho0^f = 500 J). Initial state: u = 0, rho0^f = rho0^c = 500 kg/m^3, p = 0.
 Parameters: Table ``parameters`` (kappa^f = 1 GPa, D^f = 1e-14 s), WLC collagen (R1, R2).
 """
 
@@ -50,9 +53,14 @@ def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, o
             Constraint("u", lambda X: np.abs(X[1] - H / 2) < tol, 0.0, 1),
             Constraint("u", lambda X: np.abs(X[0] - R0) < tol,
                        lambda X, t: -load_factor(t) * strain_profile(X[1]) * R0, 0),
-            Constraint("p", lambda X: np.abs(X[1] - H) < tol, 0.0)]
+            ]
+    # the bath: upper bound p = h(rho0_sat / rho_bath) = 0 (the fluid balance's rows there
+    # are replaced, the reaction is the outflow); lower bound (p set by the mechanics,
+    # (equalpr)) rho0^f = rho_bath on the reference boundary (register R60's reference bath)
+    bath = ("p", 0.0) if fluid == "upper" else ("rho0_f", RHO)
+    cons.append(Constraint(bath[0], lambda X: np.abs(X[1] - H) < tol, bath[1]))
     if lateral_bath:
-        cons.append(Constraint("p", lambda X: np.abs(X[0] - R0) < tol, 0.0))
+        cons.append(Constraint(bath[0], lambda X: np.abs(X[0] - R0) < tol, bath[1]))
     return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
                           D_f=D_f, fields={"rho0_c": RHO, "rho0_c_ini": RHO,
                                            "rho0_f_sat": RHO}, constraints=cons)
@@ -74,6 +82,7 @@ def constriction_problem_3d(*, fluid: str = "upper", n_radial: int = 8, n_axial:
 
     mesh = cylinder_mesh(n_radial=n_radial, n_axial=n_axial)
     model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=kappa_f)
+    bath = ("p", 0.0) if fluid == "upper" else ("rho0_f", RHO)     # as in 2D
     tol = 1e-9 * H
     radius = float(np.max(np.hypot(mesh.p[0], mesh.p[1])))
 
@@ -86,8 +95,9 @@ def constriction_problem_3d(*, fluid: str = "upper", n_radial: int = 8, n_axial:
     cons = [Constraint("u", lateral, lambda X, t: -load_factor(t) * strain_profile(X[2]) * X[0], 0),
             Constraint("u", lateral, lambda X, t: -load_factor(t) * strain_profile(X[2]) * X[1], 1),
             Constraint("u", centre, 0.0, 2),
-            Constraint("p", lateral, 0.0),
-            Constraint("p", lambda X: (np.abs(X[2]) < tol) | (np.abs(X[2] - H) < tol), 0.0)]
+            Constraint(bath[0], lateral, bath[1]),
+            Constraint(bath[0], lambda X: (np.abs(X[2]) < tol) | (np.abs(X[2] - H) < tol),
+                       bath[1])]
     return CoupledProblem(mesh=mesh, geometry="3d", order=1, model=model, D_f=D_f,
                           fields={"rho0_c": RHO, "rho0_c_ini": RHO, "rho0_f_sat": RHO},
                           constraints=cons)

@@ -21,9 +21,14 @@ exactly, needs neither a moving mesh nor div v, and register R60 shows the two a
 discretisation error when the bath is imposed consistently. The bath of section
 ``curr-ref-mb`` (rho^f = rho_bath on the current boundary) is imposed on ``p``: on the
 compressive branch h is invertible, so rho^f = rho_bath  <=>  p = h(rho0_sat / rho_bath)
-(= 0 for a bath at the saturation concentration, the paper's constriction); a reference
-bath rho0^f = const (section ``pinching``'s "unbounded flow", R60) is a Dirichlet
-condition on ``rho0_f`` instead.
+(= 0 for a bath at the saturation concentration, the paper's constriction). A p given where
+rho0^f is free replaces the *fluid balance's* row of that node (:attr:`CoupledProblem.bath`),
+not the projection's: the boundary flux is then the reaction of that row (the fluid drains,
+:meth:`CoupledProblem.bath_outflow`), and rho0^f at the node follows the law through the
+projection. (Replacing the projection's row instead leaves the fluid balance with its
+natural no-flux condition: an impermeable face.) Lower bound: p = tr(sigma^c)/3 is set by
+the mechanics, so the bath is a condition on rho0^f (a reference bath rho0^f = const, section
+``pinching``'s "unbounded flow", R60), a p bath is refused.
 
 Weak forms (w scalar test functions, v vector test functions, dV = dX or R dR dZ):
 
@@ -275,21 +280,44 @@ class CoupledProblem:
             else:
                 local = sel
             self._cons[c.field].append((local, locs[:, sel], c.value))
-        self.constrained = {}
+        self._given = {}
         for n in self.names:
-            d = (np.unique(np.concatenate([loc for loc, _, _ in self._cons[n]]))
-                 if self._cons[n] else np.zeros(0, dtype=int))
-            self.constrained[n] = d
+            self._given[n] = (np.unique(np.concatenate([loc for loc, _, _ in self._cons[n]]))
+                              if self._cons[n] else np.zeros(0, dtype=int))
+        self.constrained = dict(self._given)
+        # p given where rho0^f is free: the bath. Its rows are the fluid balance's.
+        self.bath = np.setdiff1d(self._given["p"], self._given["rho0_f"])
+        self.constrained["p"] = np.intersect1d(self._given["p"], self._given["rho0_f"])
+        if self.bath.size and self.model.fluid == "lower":
+            raise ValueError(
+                "lower bound: the driving stress p = tr(sigma^c)/3 of (equalpr) is set by the "
+                "mechanics, so a bath cannot be a condition on p (the fluid balance would "
+                "lose rows that nothing replaces); give the bath as a Constraint on rho0_f "
+                f"(p is given without rho0_f at {self.bath.size} dofs)")
+        """``constrained[b]``: the dofs of block b whose own rows are replaced by
+        k_b (x_d - g_d). ``bath``: the scalar dofs where p is given and rho0^f is free (a
+        boundary in contact with a bath, section ``curr-ref-mb``): there the *fluid
+        balance* row is replaced by k (p_d - g_d), so that the flux through the boundary is
+        whatever the balance needs (the reaction, :meth:`bath_outflow`), and the
+        projection row p = p^ stays, so that rho0^f at the node follows the law. (Where
+        both p and rho0^f are given, each replaces its own rows.)"""
 
-    def dirichlet_values(self, name: str, t: float) -> np.ndarray:
-        """g(t) on the constrained dofs of block ``name`` (sorted as ``constrained[name]``);
-        a dof named by several constraints takes the last."""
-        d = self.constrained[name]
+    def _values(self, name: str, t: float, dofs: np.ndarray) -> np.ndarray:
+        d = self._given[name]
         out = np.zeros(d.size)
         for local, x, value in self._cons[name]:
             v = value(x, t) if callable(value) else np.full(local.size, float(value))
             out[np.searchsorted(d, local)] = np.broadcast_to(np.asarray(v, float), local.shape)
-        return out
+        return out[np.searchsorted(d, dofs)]
+
+    def dirichlet_values(self, name: str, t: float) -> np.ndarray:
+        """g(t) on the constrained dofs of block ``name`` (sorted as ``constrained[name]``);
+        a dof named by several constraints takes the last."""
+        return self._values(name, t, self.constrained[name])
+
+    def bath_values(self, t: float) -> np.ndarray:
+        """The given p(t) on the bath dofs (sorted as :attr:`bath`)."""
+        return self._values("p", t, self.bath)
 
     def _traction_vector(self, ld: Load) -> np.ndarray:
         import skfem
@@ -617,6 +645,9 @@ class CoupledProblem:
             d = self.constrained[b]
             if d.size:
                 R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d] - self.dirichlet_values(b, ctx.t))
+            if b == "rho0_f" and self.bath.size:
+                R[self.bath] = self.bath_scale(ctx) * (parts["p"][self.bath]
+                                                       - self.bath_values(ctx.t))
             out[b] = R
         return out
 
@@ -636,6 +667,8 @@ class CoupledProblem:
                     terms[t].append((sl, Re))
             free = np.ones(self.layout.sizes[self.names.index(b)], dtype=bool)
             free[self.constrained[b]] = False
+            if b == "rho0_f":
+                free[self.bath] = False
             total = 0.0
             for t in range(3):
                 if terms[t]:
@@ -650,6 +683,10 @@ class CoupledProblem:
                 k = self.dirichlet_scale(b, ctx)
                 total += k * (np.linalg.norm(self.layout.split(x)[b][d])
                               + np.linalg.norm(self.dirichlet_values(b, ctx.t)))
+            if b == "rho0_f" and self.bath.size:
+                total += self.bath_scale(ctx) * (
+                    np.linalg.norm(self.layout.split(x)["p"][self.bath])
+                    + np.linalg.norm(self.bath_values(ctx.t)))
             K = self.jacobian(x, ctx, (b,), (b,))
             floor = float(np.linalg.norm((K @ np.full(K.shape[1], self.resolution[b]))[free]))
             out[b] = max(total, floor, np.finfo(float).tiny)
@@ -679,6 +716,42 @@ class CoupledProblem:
             self._k[name] = float(np.mean(np.abs(K.diagonal())))
         return self._k[name]
 
+    def bath_scale(self, ctx: StepContext) -> float:
+        """k of the bath rows: mean |diagonal| of dR_rho/dp (the flux stiffness), computed
+        once from the state at rest, so that k (p_d - g_d) is a fluid-balance residual."""
+        if "bath" not in self._k:
+            x0 = self.initial_state(rho0_f=float(np.mean(self._f_sat)))
+            K = self._assemble(x0, ctx, (("rho0_f", "p"),), raw=True)
+            self._k["bath"] = float(np.mean(np.abs(K.diagonal())))
+        return self._k["bath"]
+
+    def bath_outflow(self, x: np.ndarray, ctx: StepContext) -> np.ndarray:
+        """int_Gamma M^f . N w dA at the bath dofs (kg/s, axisymmetric per radian; outward
+        positive): the reaction of the replaced fluid-balance rows, minus their unreplaced
+        residual (the weak balance with the boundary term is R_rho + int_Gamma M.N w = 0)."""
+        acc = []
+        for sl in self.asm.chunks():
+            res, _ = self._element(x, ctx, sl, {"rho0_f"}, set())
+            acc.append((sl, res["rho0_f"]))
+        R = self._scatter("rho0_f", acc)
+        if self._has_supply("rho0_f"):
+            R -= self._supply_at(ctx.t, "rho0_f")
+        return -R[self.bath]
+
+    def _targets(self, rows, cols, r_off, c_off):
+        """The replaced rows of a matrix with blocks ``rows`` x ``cols``: (matrix row,
+        matrix column of its constraint or -1 when that block is absent, name of k)."""
+        out = []
+        for n in rows:
+            for dofs, target, kname in ((self.constrained[n], n, n),
+                                        (self.bath if n == "rho0_f" else (), "p", "bath")):
+                dofs = np.asarray(dofs, dtype=np.int64)
+                if dofs.size == 0:
+                    continue
+                col = dofs + c_off[target] if target in cols else np.full(dofs.size, -1)
+                out.append((dofs + r_off[n], col, kname))
+        return out
+
     def _pattern(self, rows: tuple[str, ...], cols: tuple[str, ...], pairs):
         key = (rows, cols, tuple(pairs))
         if key not in self._patterns:
@@ -702,27 +775,43 @@ class CoupledProblem:
                 R.append(np.repeat(er, mc, axis=1).ravel())
                 C.append(np.tile(ec, (1, mr)).ravel())
             pat = SparsityPattern(np.concatenate(R), np.concatenate(C), (n_rows, n_cols))
-            fixed = np.concatenate([self.constrained[n] + r_off[n] for n in rows
-                                    if n in cols and r_off[n] == c_off[n]] or [np.zeros(0, int)])
-            dr = DirichletRows(pat.indptr, pat.indices, fixed) if fixed.size else None
-            self._patterns[key] = (pat, dr, r_off)
+            targets = self._targets(rows, cols, r_off, c_off)
+            placed = [(r, c, k) for r, c, k in targets if c[0] >= 0]
+            dr = None
+            if placed:
+                rr = np.concatenate([r for r, _, _ in placed])
+                cc = np.concatenate([c for _, c, _ in placed])
+                kn = np.concatenate([[k] * r.size for r, _, k in placed])
+                order = np.argsort(rr)
+                dr = (DirichletRows(pat.indptr, pat.indices, rr[order], cc[order]), kn[order])
+            zero = [r for r, c, _ in targets if c[0] < 0]
+            zr = None
+            if zero:
+                row_of = np.repeat(np.arange(n_rows), np.diff(pat.indptr))
+                zr = np.flatnonzero(np.isin(row_of, np.concatenate(zero)))
+            self._patterns[key] = (pat, dr, zr)
         return self._patterns[key]
 
     def _assemble(self, x, ctx, pairs, rows=None, cols=None, raw=False):
         rows = rows or tuple(dict.fromkeys(r for r, _ in pairs))
         cols = cols or tuple(dict.fromkeys(c for _, c in pairs))
-        pat, dr, _ = self._pattern(rows, cols, pairs)
+        pat, dr, zr = self._pattern(rows, cols, pairs)
         chunks = {pc: [] for pc in pairs}
         for sl in self.asm.chunks():
             _, mats = self._element(x, ctx, sl, set(), set(pairs))
             for pc in pairs:
                 chunks[pc].append(mats[pc].ravel())
         K = pat.assemble(np.concatenate([np.concatenate(chunks[pc]) for pc in pairs]))
-        if raw or dr is None:
+        if raw:
             return K
-        k = np.concatenate([np.full(self.constrained[n].size, self.dirichlet_scale(n, ctx))
-                            for n in rows if n in cols and self.constrained[n].size])
-        return dr.apply(K, k)
+        if zr is not None:
+            K.data[zr] = 0.0
+        if dr is not None:
+            rows_, names = dr
+            scale = {n: (self.bath_scale(ctx) if n == "bath" else self.dirichlet_scale(n, ctx))
+                     for n in set(names)}
+            K = rows_.apply(K, np.array([scale[n] for n in names]))
+        return K
 
     def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...] | None = None,
                  cols: tuple[str, ...] | None = None, *, drop: tuple = ()) -> sp.csr_matrix:
@@ -733,15 +822,7 @@ class CoupledProblem:
         cols = tuple(cols or rows)
         pairs = [(r, c) for r in rows for c in cols if (r, c) in self.pairs
                  and (r, c) not in drop]
-        K = self._assemble(x, ctx, pairs, rows, cols)
-        # constrained rows of blocks whose own column block is absent: zero them
-        pat, _, r_off = self._pattern(rows, cols, pairs)
-        for n in rows:
-            if n not in cols and self.constrained[n].size:
-                K = K.tolil()
-                K[self.constrained[n] + r_off[n], :] = 0.0
-                K = K.tocsr()
-        return K
+        return self._assemble(x, ctx, pairs, rows, cols)
 
     def fixed_stress(self, x: np.ndarray, ctx: StepContext, *, beta: float = 1.0):
         """The fixed-stress transport step at the displacement of ``x`` (see

@@ -45,14 +45,15 @@ not the sub-solve's), never below the floor.
    ``frozen="current"`` holds the fluid stress p (the current concentration rho^f of the
    upper bound, p = h(rho0_sat / rho^f)) fixed in the mechanics step instead: the drained
    split, offered to measure that it is *not* the paper's (it diverges on the
-   constriction: spectral radius 69 on 6 x 24, ``verification.bench_coupled``).
+   constriction: spectral radius 3.6e4 on 6 x 24, ``verification.bench_coupled``).
 2. :func:`monolithic` -- Newton on the full block Jacobian (every coupling block); a step
    that does not decrease ||R||_tau is replaced by one pass of the split (the safeguard
    for the ``(cavitation)`` kink).
 3. :func:`accelerated` -- the undrained split with a fixed-stress transport step on the
    *projected* fluid content (:class:`ProjectedFixedStress`), the unmodified transport to
    finish each pass, and Anderson acceleration of the pass map (see its docstring for why
-   the projection is what makes it converge).
+   the projection is what makes it converge without drainage, and why near a bath
+   Anderson does the work).
 
 Each returns a :class:`StepRecord`.
 """
@@ -545,7 +546,9 @@ class ProjectedFixedStress:
         rows = np.repeat(problem.sdofs, problem.sdofs.shape[1], axis=1).ravel()
         cols = np.tile(problem.sdofs, (1, problem.sdofs.shape[1])).ravel()
         C = sp.csr_matrix((Ke.ravel(), (rows, cols)), shape=(n, n))
-        d = problem.constrained["p"]
+        # rows left with the fluid's own slope: the replaced p rows, and the bath's, where
+        # p is held: the drained solid cannot relax a stress the bath fixes
+        d = np.union1d(problem.constrained["p"], problem.bath)
         if d.size:
             mask = np.ones(n)
             mask[d] = 0.0
@@ -597,31 +600,34 @@ def accelerated(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-1
     waits for pass-to-pass round-off of rho0^f to die out (5 passes on the constriction
     step instead of 2).
 
-    Why the projection (measured on the constriction, 6 x 24, step 0.5 -> 0.6 s,
-    spectral radius of the linearised pass map): the undrained split alone contracts by
-    0.33 per pass (the fluid stress in the transport step at fixed u responds with the
-    fluid's stiff slope, while the mechanics then relaxes the element-mean dilatation with
-    the solid's soft one); the pointwise fixed-stress law of
+    Why the projection (measured on the constriction, 6 x 24, step 0.5 -> 0.6 s, without
+    the bath, i.e. no drainage; spectral radius of the linearised pass map): the undrained
+    split alone contracts by 0.34 per pass (the fluid stress in the transport step at
+    fixed u responds with the fluid's stiff slope, while the mechanics then relaxes the
+    element-mean dilatation with the solid's soft one); the pointwise fixed-stress law of
     ``CoupledProblem.fixed_stress`` (slope -K^c theta/rho on every change of fluid content)
-    has radius 3.36 -- it diverges, and Anderson had to rescue it (17 passes with the
-    previous stopping test): the F-bar
-    dilatation is one value per element, so a fluid content that varies inside an element
-    cannot be followed by the mechanics and keeps the fluid's slope kappa^f; treating it
-    as soft is wrong by kappa^f / K^c = 5e4. With the projected law the radius is 1.4e-6
-    (beta = 1; 3.7e-6 to 8.7e-6 for beta = 0.5, 1.5, 2).
+    diverges: the F-bar dilatation is one value per element, so a fluid content that varies
+    inside an element cannot be followed by the mechanics and keeps the fluid's slope
+    kappa^f; treating it as soft is wrong by kappa^f / K^c = 5e4. With the projected law the
+    radius is 1.4e-6 and the step takes 2 passes.
+
+    With the bath (``CoupledProblem.bath``: p held on the top and lateral faces, the fluid
+    drains) the slow mode is the drainage boundary layer, thinner than an element
+    (sqrt(D_eff dt) = 45 um against h = 94 um): the fixed stress is not applied on the
+    bath's rows (where p is held, a drained response of the element mean would empty the
+    element in one pass: measured divergence), and the element-mean law cannot anticipate
+    a sub-element layer, so the projected law contracts no faster than the undrained split
+    (radius 0.724 vs 0.716 on 6 x 24); Anderson then does the work: 7 passes (the undrained
+    split with Anderson: 8; the paper's split: 23).
 
     Options and defaults: ``fixed_stress`` ``"projected"`` (default), ``"pointwise"`` (the
-    problem's ``fixed_stress``, kept as the measured control: 8 passes with ``finish``,
-    21 without, on 6 x 24) or ``None`` (the plain undrained split, Anderson-accelerated:
-    6 passes); ``beta = 1`` scales K (the solid's bulk modulus; the series slope makes the
-    step exact for a single element-mean mode; radius 3.7e-6 to 8.7e-6 for beta = 0.5,
-    1.5, 2);
-    ``window = 5`` (0 turns Anderson off), ``mixing = 1`` (undamped; with the projected law
-    the map is nearly exact, so Anderson matters only where the kink makes it nonlinear:
-    with ``(cavitation)`` the radius is 0.11 and the step takes 4 passes);
+    problem's ``fixed_stress``, kept as the measured control) or ``None`` (the plain
+    undrained split, Anderson-accelerated); ``beta = 1`` scales K (the solid's bulk
+    modulus; the series slope makes the step exact for a single element-mean mode);
+    ``window = 5`` (0 turns Anderson off), ``mixing = 1`` (undamped);
     ``anderson_on`` (default :func:`mechanics_reads`); ``finish = True``; ``inner = 0.1``.
-    Measured on the constriction step (6 x 24, 0.5 -> 0.6 s, ``verification.bench_coupled``):
-    2 passes; the weak (lower-bound) step: 1 pass.
+    Measured with ``verification.bench_coupled`` (bathed constriction, 6 x 24,
+    0.5 -> 0.6 s): 7 passes; the weak (lower-bound) step: 1 pass.
     """
     if fixed_stress not in ("projected", "pointwise", None, False):
         raise ValueError(f"fixed_stress must be 'projected', 'pointwise' or None, "

@@ -58,27 +58,36 @@ class CoupledFieldProblem(Protocol):
 
 
 class DirichletRows:
-    """Positions, in a fixed CSR pattern, of the rows of constrained dofs and of their
-    diagonal entries; :meth:`apply` zeroes the rows and puts ``k`` on the diagonal."""
+    """Positions, in a fixed CSR pattern, of the rows of constrained dofs and of the entry
+    that carries each row's constraint; :meth:`apply` zeroes the rows and puts ``k`` there.
 
-    def __init__(self, indptr: np.ndarray, indices: np.ndarray, rows: np.ndarray):
+    ``cols`` (optional, one per row): the column of that entry, the row itself by default
+    (the diagonal). A row whose constraint is on another unknown than the row's own
+    equation (the coupled problem's bath: a fluid-balance row constraining the fluid
+    stress) names that unknown's column.
+    """
+
+    def __init__(self, indptr: np.ndarray, indices: np.ndarray, rows: np.ndarray,
+                 cols: np.ndarray | None = None):
         rows = np.asarray(rows, dtype=np.int64)
+        cols = rows if cols is None else np.asarray(cols, dtype=np.int64)
         n = indptr.size - 1
         row_of = np.repeat(np.arange(n), np.diff(indptr))
-        constrained = np.zeros(n, dtype=bool)
-        constrained[rows] = True
-        self.entries = np.flatnonzero(constrained[row_of])
-        diag = self.entries[indices[self.entries] == row_of[self.entries]]
-        order = np.argsort(row_of[diag])
-        self.diagonal = diag[order]
+        target = np.full(n, -1, dtype=np.int64)
+        target[rows] = cols
+        self.entries = np.flatnonzero(target[row_of] >= 0)
+        hit = self.entries[indices[self.entries] == target[row_of[self.entries]]]
+        order = np.argsort(row_of[hit])
+        self.diagonal = hit[order]
         self.rows = row_of[self.diagonal]
         if not np.array_equal(np.sort(np.unique(rows)), self.rows):
             missing = np.setdiff1d(rows, self.rows)
-            raise ValueError(f"constrained rows {missing[:5].tolist()} have no diagonal "
-                             f"entry in the pattern")
+            raise ValueError(f"constrained rows {missing[:5].tolist()} have no entry in "
+                             f"their constraint's column in the pattern")
 
     def apply(self, K: sp.csr_matrix, k: np.ndarray) -> sp.csr_matrix:
-        """Row d -> k_d e_d for every constrained row (``k`` per row, in :attr:`rows` order)."""
+        """Row d -> k_d e_{c_d} for every constrained row (``k`` per row, in :attr:`rows`
+        order)."""
         K.data[self.entries] = 0.0
         K.data[self.diagonal] = k
         return K

@@ -27,12 +27,13 @@ def test_the_guide_has_a_runnable_example():
 def test_example_runs_and_conserves_mass(tmp_path):
     out = run_block(blocks()[0], tmp_path)
     assert "blocks: ('u', 'rho0_f', 'p', 'rho_s', 'rho0_c')" in out
-    num = {k: float(v) for k, v in re.findall(r"^(solute converted|collagen produced|"
-                                              r"fluid \+ collagen \+ solute change)"
-                                              r"[^:]*: ([-0-9.e+]+)", out, re.MULTILINE)}
+    num = {k: float(v) for k, v in re.findall(r"^([a-z +]+) \(kg/rad\): ([-0-9.e+]+)",
+                                              out, re.MULTILINE)}
     conv, prod = num["solute converted"], num["collagen produced"]
     assert conv > 0 and abs(prod - conv) < 1e-6 * conv      # what is consumed is produced
-    assert abs(num["fluid + collagen + solute change"]) < 1e-6 * conv
+    outflow = num["fluid out through the bath"]
+    assert outflow > 0 and abs(outflow + num["fluid change"]) < 1e-3 * outflow
+    assert abs(num["fluid + collagen + solute change + outflow"]) < 1e-6 * conv
     gain = float(re.search(r"bulb centre: ([0-9.]+)", out).group(1))
     # the pointwise Michaelis-Menten ODE gives 0.04152 kg/m^3 (docs): within the 2 % the
     # guide states for projection and diffusion on this mesh

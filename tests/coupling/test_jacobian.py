@@ -24,7 +24,9 @@ def build(order=1, fluid="upper", formulation="fbar", n=3):
     mesh = rectangle_mesh(n, n, lx=1e-3, ly=1e-3, x0=2e-4)
     model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=2e4)
     cons = [Constraint("u", lambda X: np.isclose(X[1], 0.0), 0.0, 1),
-            Constraint("p", lambda X: np.isclose(X[1], 1e-3), 0.0)]
+            # the bath: p for the upper bound; rho0^f for the lower (p is the mechanics')
+            (Constraint("p", lambda X: np.isclose(X[1], 1e-3), 0.0) if fluid == "upper" else
+             Constraint("rho0_f", lambda X: np.isclose(X[1], 1e-3), 500.0))]
     return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
                           D_f=1e-10, fields={"rho0_c": lambda X: 500 + 4e5 * X[1],
                                              "rho0_c_ini": 500.0, "rho0_f_sat": 500.0},
@@ -94,3 +96,46 @@ def test_negative_control_dropped_coupling_block_is_detected(pair):
     x = random_state(pb, 1)
     errs = block_errors(pb, x, CTX, drop=(pair,))
     assert errs[pair] > 1e3 * TOL, errs[pair]      # the dropped block is ~100 % wrong
+
+
+def test_bath_rows_replace_the_fluid_balance_and_keep_the_projection():
+    """Upper bound, p given on the top face (the bath): the fluid-balance rows there are
+    k (p_d - g_d), the projection rows stay p = p^; lower bound: a p bath is refused."""
+    pb = build()
+    x = random_state(pb, 1)
+    R = pb.residual(x, CTX)
+    d = pb.bath
+    assert d.size and pb.constrained["p"].size == 0
+    k = pb.bath_scale(CTX)
+    assert np.allclose(R["rho0_f"][d], k * pb.layout.split(x)["p"][d])
+    K = pb.jacobian(x, CTX)
+    rows = pb.layout.slice("rho0_f").start + d
+    sub = K[rows]
+    assert np.allclose(sub[:, pb.layout.slice("p").start + d].diagonal(), k)
+    assert sub.count_nonzero() == d.size                   # nothing else in those rows
+    assert abs(K[pb.layout.slice("p").start + d]).sum() > 0  # projection rows kept
+    with pytest.raises(ValueError, match="lower bound"):
+        mesh = rectangle_mesh(2, 2, lx=1e-3, ly=1e-3, x0=2e-4)
+        CoupledProblem(mesh=mesh, geometry="axisymmetric", order=1,
+                       model=TissueModel(WLCCollagen(), fluid="lower"), D_f=1e-10,
+                       fields={"rho0_c": 500.0, "rho0_f_sat": 500.0},
+                       constraints=[Constraint("p", lambda X: np.isclose(X[1], 1e-3), 0.0)])
+
+
+def test_bath_drains_the_constriction_and_the_outflow_closes_the_balance():
+    """The constriction squeezes fluid out through the bath: the fluid mass falls, and the
+    reaction of the bath rows (``bath_outflow``) accounts for it to round-off. Control:
+    the same problem without the bath keeps its mass."""
+    from reference.coupling.march import march
+    from verification.constriction import constriction_problem
+
+    pb = constriction_problem(n_r=3, n_z=8)
+    run = march(pb, pb.initial_state(rho0_f=500.0), [0.0, 0.05, 0.1], solver="monolithic")
+    m = [pb.total_fluid_mass(x) for x in run.states]
+    out = 0.0
+    for n in (1, 2):
+        ctx = StepContext(t=run.times[n], dt=0.05, scheme="be", step=n,
+                          history=(run.states[n - 1],))
+        out += 0.05 * pb.bath_outflow(run.states[n], ctx).sum()
+    assert m[0] - m[-1] > 1e-9 * m[0]                        # it drains
+    assert abs((m[0] - m[-1]) - out) < 1e-6 * (m[0] - m[-1])

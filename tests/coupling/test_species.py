@@ -43,7 +43,8 @@ def build(fluid="upper", order=1, formulation="fbar", n=3, constraints=None, D_f
     model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=2e4)
     if constraints is None:
         constraints = [Constraint("u", lambda X: np.isclose(X[1], 0.0), 0.0, 1),
-                       Constraint("p", lambda X: np.isclose(X[1], H), 0.0),
+                       (Constraint("p", lambda X: np.isclose(X[1], H), 0.0) if fluid == "upper"
+                        else Constraint("rho0_f", lambda X: np.isclose(X[1], H), 500.0)),
                        Constraint("rho_s", lambda X: np.isclose(X[1], H), 1.0)]
     return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
                           D_f=D_f, fields={"rho0_c": lambda X: 500 + 4e4 * X[1],
