@@ -93,13 +93,50 @@ def _axes(axes) -> np.ndarray:
     if axes is None:
         return np.eye(3)
     N = check.tensor("axes", axes)
-    err = np.abs(N @ np.swapaxes(N, -1, -2) - np.eye(3)).max(axis=(-2, -1))
+    err = np.abs(N @ np.swapaxes(N, -1, -2) - np.eye(3))
+    if err.max(initial=0.0) <= _AXES_TOL:          # the common case, one reduction
+        return N
+    err = err.max(axis=(-2, -1))
     bad = err > _AXES_TOL
     if bad.any():
         raise ValueError(f"'axes' rows must be orthonormal unit vectors N_1, N_2, N_3; "
                          f"|N N^T - 1| = {err[check.first_bad(bad)]:.3g} "
                          f"at batch index {check.first_bad(bad)}")
     return N
+
+
+# ---------------------------------------------------------------- helpers of the tangent
+
+def _inverse_symmetric(C: np.ndarray) -> np.ndarray:
+    """C^-1 of symmetric (..., 3, 3) by cofactors, C^-1 = cof C / det C (symmetric by
+    construction; 5-10x faster than np.linalg.inv on batches of 3 x 3, equal to round-off
+    for the positive definite C = F^T F of an admissible state)."""
+    a, b, c = C[..., 0, 0], C[..., 0, 1], C[..., 0, 2]
+    d, e, f = C[..., 1, 1], C[..., 1, 2], C[..., 2, 2]
+    cof = np.empty(np.shape(C))
+    cof[..., 0, 0] = d * f - e * e
+    cof[..., 0, 1] = cof[..., 1, 0] = c * e - b * f
+    cof[..., 0, 2] = cof[..., 2, 0] = b * e - c * d
+    cof[..., 1, 1] = a * f - c * c
+    cof[..., 1, 2] = cof[..., 2, 1] = b * c - a * e
+    cof[..., 2, 2] = a * d - b * b
+    det = a * cof[..., 0, 0] + b * cof[..., 0, 1] + c * cof[..., 0, 2]
+    return cof / det[..., None, None]
+
+
+_i, _J, _k, _L = np.meshgrid(*(range(3),) * 4, indexing="ij")
+# 0/1 matrices gathering a (..., 9) tensor a_xY into a_iL and a_kJ at the slots iJkL
+_GATHER_iL = np.eye(9)[(3 * _i + _L).ravel()].T                     # (9, 81)
+_GATHER_kJ = np.eye(9)[(3 * _k + _J).ravel()].T
+
+
+def _swap_outer(a9: np.ndarray, b9: np.ndarray) -> np.ndarray:
+    """T[..., iJ, kL] = a_iL b_kJ for (..., 9) tensors, (..., 9, 9).
+
+    By two gathers as matrix products (contiguous, one BLAS call each) instead of a
+    transposed broadcast, which numpy runs with inner loops of length 3 (3-5x slower).
+    """
+    return ((a9 @ _GATHER_iL) * (b9 @ _GATHER_kJ)).reshape(a9.shape[:-1] + (9, 9))
 
 
 # ---------------------------------------------------------------- the network law
@@ -285,15 +322,24 @@ class WormLikeChainNetwork:
 
     def second_piola(self, Fe, axes=None) -> np.ndarray:
         """Second Piola stress S = 2 dW/dC^e, Pa, (..., 3, 3) (formula in the class notes)."""
-        C, J, lam2, M, r = self._invariants(Fe, axes)
+        return self._second_piola(*self._invariants(Fe, axes))[0]
+
+    def _second_piola(self, C, J, lam2, M, r, Cinv=None):
+        """S from the invariants, with the pieces the tangent reuses: (S, C^-1, J^(-2 beta)).
+
+        ``Cinv`` : C^-1 if already known (the tangent's, by cofactors); else
+        ``np.linalg.inv(C)``, which keeps the stress bit-for-bit as it was.
+        """
         p = self.params
         a2 = self.cell**2
         g = self.chain_force(r) / (4 * r)
         coef = a2 * (g[..., None] - self.log_coefficient / lam2)       # (..., I)
-        Cinv = np.linalg.inv(C)
-        return (np.einsum("...I,...Ijk->...jk", coef, M)
-                - 2 * p.gamma * J[..., None, None] ** (-2 * p.beta) * Cinv
-                + 2 * p.gamma * np.eye(3))
+        Cinv = np.linalg.inv(C) if Cinv is None else Cinv
+        Jb = J ** (-2 * p.beta)
+        S = (np.einsum("...I,...Ijk->...jk", coef, M)
+             - 2 * p.gamma * Jb[..., None, None] * Cinv
+             + 2 * p.gamma * np.eye(3))
+        return S, Cinv, Jb
 
     def material_tangent(self, Fe, axes=None) -> np.ndarray:
         """Material tangent CC = 2 dS/dC^e = 4 d^2W/dC dC, Pa, (..., 3, 3, 3, 3).
@@ -325,13 +371,42 @@ class WormLikeChainNetwork:
         return Fe @ self.second_piola(Fe, axes)
 
     def tangent(self, Fe, axes=None) -> np.ndarray:
-        """Tangent A_iJkL = dP_iJ/dFe_kL = delta_ik S_JL + Fe_iM Fe_kN CC_MJNL, Pa, (...,3,3,3,3)."""
+        """Tangent A_iJkL = dP_iJ/dFe_kL = delta_ik S_JL + Fe_iM Fe_kN CC_MJNL, Pa, (...,3,3,3,3).
+
+        Evaluated term by term of :meth:`material_tangent` (one pass over the invariants,
+        no fourth-order contraction): with F^e C^-1 = F^e^-T =: m and F^e C^-1 F^eT = 1,
+
+            A = delta_ik (S + 2 gamma J^(-2 beta) C^-1)_JL
+                + g'(r)/(4 r) (F^e aM)_iJ (F^e aM)_kL + sum_I 2 kappa a_I^2 / l_I^4
+                  (F^e M_I)_iJ (F^e M_I)_kL
+                + 4 gamma beta J^(-2 beta) m_iJ m_kL + 2 gamma J^(-2 beta) m_iL m_kJ,
+
+        aM = sum_I a_I^2 M_I; equal to the contraction with CC to round-off.
+        """
         Fe = check.tensor("Fe", Fe)
-        S = self.second_piola(Fe, axes)
-        CC = self.material_tangent(Fe, axes)
-        Fb = np.broadcast_to(Fe, S.shape)
-        return (np.einsum("ik,...JL->...iJkL", np.eye(3), S)
-                + np.einsum("...iM,...kN,...MJNL->...iJkL", Fb, Fb, CC))
+        C, J, lam2, M, r = self._invariants(Fe, axes)
+        S, Cinv, Jb = self._second_piola(C, J, lam2, M, r, _inverse_symmetric(C))
+        p = self.params
+        a2 = self.cell**2
+        Fe = np.broadcast_to(Fe, C.shape)
+        dg = (r * self.chain_stiffness(r) - self.chain_force(r)) / (4 * r**2)
+        m = Fe @ Cinv                                                  # F^e^-T
+        FM = Fe[..., None, :, :] @ M                                   # F^e M_I, (..., I, 3, 3)
+        FaM = np.einsum("I,...Iij->...ij", a2, FM)
+        sh = C.shape[:-2]
+        two_g_Jb = 2 * p.gamma * Jb
+        # the rank-one terms: A9 += sum_t c_t v_t (x) v_t = V^T diag(c) V, V (..., 5, 9)
+        V = np.concatenate([FaM[..., None, :, :], FM, m[..., None, :, :]],
+                           axis=-3).reshape(sh + (5, 9))
+        c = np.stack([dg / (4 * r)] + [2 * self.log_coefficient * a2[n] / lam2[..., n] ** 2
+                                       for n in range(3)] + [2 * p.beta * two_g_Jb], axis=-1)
+        A = np.swapaxes(c[..., None] * V, -1, -2) @ V                  # (..., 9, 9)
+        A += _swap_outer(two_g_Jb[..., None] * m.reshape(sh + (9,)), m.reshape(sh + (9,)))
+        A = A.reshape(sh + (3, 3, 3, 3))
+        X = S + two_g_Jb[..., None, None] * Cinv
+        for i in range(3):
+            A[..., i, :, i, :] += X
+        return A
 
     def cauchy(self, Fe, axes=None) -> np.ndarray:
         """Cauchy stress sigma = P F^eT / J^e = F^e S F^eT / J^e, Pa, (..., 3, 3)."""
@@ -461,7 +536,9 @@ def collagen_tangent(network: WormLikeChainNetwork, F, *, rho0_c, rho0_c_ini, ax
     g = (rho0^c/rho0^c_ini)^(1/3); A the network tangent. Arguments as :func:`collagen_energy`.
     """
     Fe, g, mass = _split(F, rho0_c, rho0_c_ini, scaling)
-    return (mass / g**2)[..., None, None, None, None] * network.tangent(Fe, axes)
+    A = network.tangent(Fe, axes)
+    A *= (mass / g**2)[..., None, None, None, None]
+    return A
 
 
 def collagen_cauchy(network: WormLikeChainNetwork, F, *, rho0_c, rho0_c_ini, axes=None,

@@ -7,12 +7,10 @@ What is timed, per mesh (medians of ``repeats`` runs, all in one process, side b
 - ``laplacian``: a plain scikit-fem vector Laplacian ``ddot(grad u, grad v)`` on the same
   mesh, element and quadrature (``BilinearForm.assemble``), the yardstick of the issue's
   throughput goal: (residual + jacobian) / laplacian within a factor of 3;
-- ``solve``: the linear solve K du = -R with each candidate solver, its relative residual
-  ||K du + R|| / ||R|| and iteration count:
-  ``spsolve-mmd`` (SuperLU, ``permc_spec="MMD_AT_PLUS_A"``; the default COLAMD ordering is
-  3x slower and larger on 3D meshes, measured-facts.md) and ``pyamg-gmres`` (smoothed
-  aggregation with the rigid-body modes as near-null space, preconditioning restarted
-  GMRES to 1e-8; the F-bar tangent with Dirichlet rows is not symmetric, so not CG).
+- ``solve``: the linear solve K du = -R with each solver of ``reference.fem.linsolve``
+  (``superlu``; ``pardiso`` if pypardiso is installed; ``amg``, smoothed aggregation with
+  the rigid-body modes as near-null space), its relative residual ||K du + R|| / ||R||
+  and iteration count.
 
 The state u is a generic admissible one: homogeneous uniaxial stretch 1.1 with the lateral
 contraction 0.96 plus a smooth bending perturbation, so every term (collagen, fluid on the
@@ -23,10 +21,19 @@ Newton iteration (printed first): on the 3840-hexahedron cylinder
 (``cylinder_mesh(n_radial=8, n_axial=20)``, 13,167 dofs, Q1, WLC collagen + upper-bound fluid,
 F-bar) the pieces of one Newton iteration are timed in interleaved rounds (every piece once
 per round, so machine load affects all alike), and medians printed: the residual; the
-tangent by the original path (dense-B kernel, COO -> CSR) and the current one (structured
-kernel, fixed sparsity pattern); the linear solve K du = -R by each available solver of
-``reference.fem.linsolve`` (``superlu``, ``amg`` with the rigid-body modes, ``pardiso`` if
-pypardiso is installed); and residual + tangent + solve per solver.
+tangent by the original assembly path (dense-B kernel, COO -> CSR) and the current one
+(structured kernel, fixed sparsity pattern); the linear solve K du = -R by every
+configuration of :data:`SOLVER_CONFIGS`: each registry solver as configured by default and
+as it was originally (``*-original``: no elimination of the Dirichlet rows, nonsymmetric
+LU / GMRES, a new analysis every call); and residual + tangent + solve per configuration.
+PARDISO's first call (with the symbolic analysis) is reported apart: the rounds after it
+reuse the analysis, as Newton iterations 2, 3, ... do.
+
+Load steps (``--newton-only`` prints them too): ``MechanicsSolver.solve(n_steps=2)`` of the
+same problem from u = 0 (two load steps to the stretch 1.1; one step of the full load stalls
+at the cavitation kink and is cut, which measures the line search, not the iteration) with
+each default solver: Newton iterations per step (the equilibrium iterations included),
+linear solves, residual evaluations, and the wall time.
 
 Meshes: the 3D O-grid cylinder at levels 0..3 (144 .. 73,728 hexahedra; level 3 only with
 ``--full``) and the axisymmetric rectangle at three sizes. Output: a printed table and JSON
@@ -38,10 +45,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 
 import numpy as np
-import scipy.sparse.linalg as spla
 
 from reference.parameters import GEOMETRY, TENDON
 from verification.convergence import write_json_atomic
@@ -91,39 +98,17 @@ def _state(solver, geometry: str) -> np.ndarray:
     return u.ravel()
 
 
-def _rigid_body_modes(X: np.ndarray, geometry: str) -> np.ndarray:
-    """Near-null space for smoothed aggregation: translations (and rotations in 3D)."""
+def _near_null_space(X: np.ndarray, geometry: str) -> dict:
+    """Options of the ``amg`` solver: 3D rigid-body modes, or in (r, z) the axial
+    translation and the radial breathing mode (the only rigid motion of an axisymmetric
+    body is axial; breathing is its softest mode)."""
+    if geometry == "3d":
+        return {"coordinates": X, "block_size": 3}
     n = X.shape[1]
-    if geometry == "axisymmetric":      # only the axial translation is rigid in (r, z)
-        B = np.zeros((2 * n, 2))
-        B[1::2, 0] = 1.0
-        B[0::2, 1] = X[0] / R           # radial breathing: a soft mode worth carrying
-        return B
-    B = np.zeros((3 * n, 6))
-    for i in range(3):
-        B[i::3, i] = 1.0
-    x, y, z = X / R
-    B[0::3, 3], B[1::3, 3] = -y, x
-    B[1::3, 4], B[2::3, 4] = -z, y
-    B[0::3, 5], B[2::3, 5] = z, -x
-    return B
-
-
-def _solve_mmd(K, r):
-    return spla.spsolve(K.tocsc(), r, permc_spec="MMD_AT_PLUS_A"), 1
-
-
-def _solve_amg(K, r, B):
-    import pyamg
-
-    its = []
-    ml = pyamg.smoothed_aggregation_solver(K.tocsr(), B=B, symmetry="nonsymmetric",
-                                           max_coarse=500)
-    x, info = spla.gmres(K, r, M=ml.aspreconditioner(), rtol=1e-8, restart=50, maxiter=20,
-                         callback=lambda rk: its.append(rk), callback_type="pr_norm")
-    if info != 0:
-        raise RuntimeError(f"pyamg-gmres did not converge (info {info})")
-    return x, len(its)
+    B = np.zeros((2 * n, 2))
+    B[1::2, 0] = 1.0
+    B[0::2, 1] = X[0] / R
+    return {"near_null_space": B, "block_size": 2}
 
 
 def _vector_laplacian_time(mesh, order: int, intorder: int, repeats: int) -> float:
@@ -161,14 +146,18 @@ def bench_mesh(name: str, mesh, geometry: str, order: int, *, repeats: int,
            "n_quadrature_points": int(solver.asm.n_points), "setup_s": setup,
            "residual_s": t_res, "jacobian_s": t_jac, "laplacian_s": t_lap,
            "assembly_ratio": (t_res + t_jac) / t_lap, "nnz": int(K.nnz), "solves": {}}
-    B = _rigid_body_modes(solver.doflocs, geometry)
+    from reference.fem.linsolve import get_linear_solver
+
     r = -Rv
     for s in solvers:
-        fn = (lambda: _solve_mmd(K, r)) if s == "spsolve-mmd" else (lambda: _solve_amg(K, r, B))
+        options = _near_null_space(solver.doflocs, geometry) if s == "amg" else {}
+        solve = get_linear_solver(s, **options)
         try:
-            t, (x, its) = _median(fn, 1 if row["n_dofs"] > 5e4 else repeats)
+            t, x = _median(lambda solve=solve: solve(K, r),
+                           1 if row["n_dofs"] > 5e4 else repeats)
             rel = float(np.linalg.norm(K @ x - r) / np.linalg.norm(r))
-            row["solves"][s] = {"time_s": t, "iterations": its, "relative_residual": rel}
+            row["solves"][s] = {"time_s": t, "iterations": getattr(solve, "iterations", 1),
+                                "relative_residual": rel}
         except (RuntimeError, MemoryError) as exc:
             row["solves"][s] = {"error": str(exc)}
     best = min((v["time_s"] for v in row["solves"].values() if "time_s" in v), default=math.nan)
@@ -195,62 +184,168 @@ def _tangent(solver, u: np.ndarray, *, old: bool):
         asm.kernel, asm.sparse_assembly, asm.chunk = saved
 
 
-def bench_newton_iteration(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 5) -> dict:
-    """Medians of the pieces of one mechanics Newton iteration (module docstring)."""
+# name -> (registry name, options): each solver as configured by default and as it was
+# originally (no elimination of the Dirichlet rows, nonsymmetric LU / GMRES, pyamg's dense
+# coarse solver, a new PARDISO analysis every call); "amg" options get the coordinates
+SOLVER_CONFIGS = {
+    "superlu": ("superlu", {}),
+    "superlu-original": ("superlu", {"eliminate": False}),
+    "pardiso": ("pardiso", {}),
+    "pardiso-original": ("pardiso", {"eliminate": False, "symmetric": False,
+                                     "reuse_analysis": False}),
+    "amg": ("amg", {}),
+    "amg-reuse": ("amg", {"reuse_hierarchy": True}),
+    "amg-original": ("amg", {"eliminate": False, "symmetry": "nonsymmetric",
+                             "coarse_solver": "pinv"}),
+}
+
+
+def _configured_solvers(X: np.ndarray, names=None) -> dict:
+    """The available configurations of :data:`SOLVER_CONFIGS` (all, or ``names``)."""
     from reference.fem.linsolve import available_linear_solvers, get_linear_solver
+
+    out = {}
+    for name, (base, options) in SOLVER_CONFIGS.items():
+        if base not in available_linear_solvers() or (names and name not in names):
+            continue
+        if base == "amg":
+            options = {"coordinates": X, "block_size": 3, **options}
+        out[name] = get_linear_solver(base, **options)
+    return out
+
+
+def _newton_problem(n_radial: int, n_axial: int):
     from reference.fem.mechanics_solver import MechanicsSolver
     from reference.fem.meshes import cylinder_mesh
 
     mesh = cylinder_mesh(n_radial=n_radial, n_axial=n_axial)
     solver = MechanicsSolver(_problem(mesh, "3d", 1))
-    u = _state(solver, "3d")
     _ = solver.bc_scale                       # computed once, outside the timings
-    X = solver.doflocs
-    solvers = {name: get_linear_solver(name, **({"coordinates": X, "block_size": 3}
-                                                if name == "amg" else {}))
-               for name in available_linear_solvers()}
+    return mesh, solver
+
+
+def bench_newton_iteration(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 5,
+                           solvers=None) -> dict:
+    """Medians of the pieces of one mechanics Newton iteration (module docstring)."""
+    mesh, solver = _newton_problem(n_radial, n_axial)
+    u = _state(solver, "3d")
+    configured = _configured_solvers(solver.doflocs, solvers)
     pieces = {"residual": lambda: solver.residual(u),
               "tangent_old": lambda: _tangent(solver, u, old=True),
               "tangent_new": lambda: _tangent(solver, u, old=False)}
-    times: dict[str, list[float]] = {k: [] for k in list(pieces) + list(solvers)}
+    times: dict[str, list[float]] = {k: [] for k in list(pieces) + list(configured)}
+    first: dict[str, float] = {}
     rel: dict[str, float] = {}
-    for _ in range(repeats):
+    its: dict[str, int] = {}
+    for k in range(repeats + 1):              # round 0: PARDISO's first analysis, warm-up
         for name, fn in pieces.items():
             t, out = _timed(fn)
-            times[name].append(t)
+            if k:
+                times[name].append(t)
             if name == "residual":
                 r = -out
             elif name == "tangent_new":
                 K = out
-        for name, solve in solvers.items():
-            t, x = _timed(lambda: solve(K, r))
-            times[name].append(t)
+        for name, solve in configured.items():
+            t, x = _timed(lambda solve=solve, K=K, r=r: solve(K, r))
+            if k:
+                times[name].append(t)
+            else:
+                first[name] = t
             rel[name] = float(np.linalg.norm(K @ x - r) / np.linalg.norm(r))
+            its[name] = int(getattr(solve, "iterations", 1))
     med = {k: float(np.median(v)) for k, v in times.items()}
     return {"mesh": f"cylinder_mesh(n_radial={n_radial}, n_axial={n_axial})",
             "n_elements": int(mesh.t.shape[1]), "n_dofs": int(solver.n_dofs),
-            "nnz": int(K.nnz), "repeats": repeats, "median_s": med,
-            "relative_residual": rel,
-            "amg_iterations": getattr(solvers.get("amg"), "iterations", None),
+            "nnz": int(K.nnz), "repeats": repeats, "median_s": med, "first_call_s": first,
+            "relative_residual": rel, "iterations": its,
+            "threads": {v: os.environ.get(v) for v in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")},
             "newton_iteration_s": {name: med["residual"] + med["tangent_new"] + med[name]
-                                   for name in solvers}}
+                                   for name in configured}}
+
+
+class _CountedSolve:
+    """A linear solver that counts its calls and their time."""
+
+    def __init__(self, solve):
+        self.solve, self.calls, self.seconds = solve, 0, 0.0
+
+    def __call__(self, K, r):
+        t0 = time.perf_counter()
+        x = self.solve(K, r)
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        return x
+
+
+def bench_load_steps(*, n_radial: int = 8, n_axial: int = 20, n_steps: int = 2,
+                     solvers=("superlu", "pardiso", "amg", "amg-reuse")) -> dict:
+    """Newton iterations and wall time of ``solve(n_steps=...)`` per solver (docstring)."""
+    _mesh, solver = _newton_problem(n_radial, n_axial)
+    out = {"mesh": f"cylinder_mesh(n_radial={n_radial}, n_axial={n_axial})",
+           "n_steps": n_steps, "solvers": {}}
+    calls = {"residual": 0}
+    residual = solver.residual
+
+    def counted_residual(*args, **kwargs):
+        calls["residual"] += 1
+        return residual(*args, **kwargs)
+
+    solver.residual = counted_residual
+    for name, solve in _configured_solvers(solver.doflocs, solvers).items():
+        lin = _CountedSolve(solve)
+        calls["residual"] = 0
+        t0 = time.perf_counter()
+        try:
+            sol = solver.solve(n_steps=n_steps, linear_solve=lin)
+        except RuntimeError as exc:           # LinearSolveError, MechanicsSolveError
+            out["solvers"][name] = {"error": str(exc)[:300], "time_s": time.perf_counter() - t0,
+                                    "linear_solves": lin.calls}
+            continue
+        out["solvers"][name] = {
+            "time_s": time.perf_counter() - t0,
+            "newton_iterations": [int(r.iterations) for r in sol.newton],
+            "loads": [float(v) for v in sol.loads], "cuts": int(sol.cuts),
+            "linear_solves": lin.calls, "linear_solve_s": lin.seconds,
+            "residual_evaluations": calls["residual"],
+            "final_residual": [float(r.residual_norms[-1]) for r in sol.newton]}
+    solver.residual = residual
+    return out
+
+
+def load_steps_text(b: dict) -> str:
+    """The load-step figures as printed lines."""
+    lines = [f"Load steps, {b['mesh']}: solve(n_steps={b['n_steps']}) from u = 0"]
+    for name, v in b["solvers"].items():
+        if "error" in v:
+            lines.append(f"  {name:<10} failed after {v['time_s']:.1f} s, {v['linear_solves']} "
+                         f"linear solves: {v['error'][:120]}")
+            continue
+        lines.append(f"  {name:<10} {v['time_s']:7.2f} s, Newton iterations per step "
+                     f"{v['newton_iterations']}, cuts {v['cuts']}, {v['linear_solves']} "
+                     f"linear solves ({v['linear_solve_s']:.2f} s), "
+                     f"{v['residual_evaluations']} residuals")
+    return "\n".join(lines)
 
 
 def newton_text(b: dict) -> str:
     """The Newton-iteration figures as printed lines."""
     m = b["median_s"]
-    lines = [f"Newton iteration, {b['mesh']}: {b['n_elements']} hexahedra, {b['n_dofs']} dofs, "
-             f"nnz {b['nnz']}, medians of {b['repeats']} interleaved rounds",
+    lines = [(f"Newton iteration, {b['mesh']}: {b['n_elements']} hexahedra, "
+              f"{b['n_dofs']} dofs, nnz {b['nnz']}, medians of {b['repeats']} interleaved "
+              f"rounds, threads {b['threads']}"),
              f"  residual                                 {m['residual']:8.3f} s",
              f"  tangent, old (dense B, COO->CSR, 4096)   {m['tangent_old']:8.3f} s",
              f"  tangent, new (structured, pattern, 512)  {m['tangent_new']:8.3f} s",
-             f"  tangent speed-up                         "
-             f"{m['tangent_old'] / m['tangent_new']:8.2f} x"]
+             (f"  tangent speed-up                         "
+              f"{m['tangent_old'] / m['tangent_new']:8.2f} x")]
     for name, total in b["newton_iteration_s"].items():
-        its = f", {b['amg_iterations']} GMRES its" if name == "amg" else ""
-        lines.append(f"  solve {name:<8} {m[name]:8.3f} s (rel. residual "
-                     f"{b['relative_residual'][name]:.1e}{its});  per Newton iteration "
-                     f"{total:8.3f} s")
+        its = b["iterations"][name]
+        its = f", {its} its" if name.startswith("amg") else ""
+        lines.append(f"  solve {name:<17} {m[name]:7.3f} s (first call "
+                     f"{b['first_call_s'][name]:6.3f} s, rel. residual "
+                     f"{b['relative_residual'][name]:.1e}{its}); per Newton iteration "
+                     f"{total:7.3f} s")
     return "\n".join(lines)
 
 
@@ -261,41 +356,50 @@ def run(*, full: bool = False, repeats: int = 3) -> dict:
     levels = (0, 1, 2, 3) if full else (0, 1, 2)
     for lev in levels:
         mesh = cylinder_level(lev)
-        solvers = ("spsolve-mmd", "pyamg-gmres") if lev <= 2 else ("pyamg-gmres",)
+        solvers = _table_solvers() if lev <= 2 else ("amg",)
         rows.append(bench_mesh(f"cylinder-L{lev}", mesh, "3d", 1,
                                repeats=repeats if lev <= 2 else 1, solvers=solvers))
         print(_row_text(rows[-1]), flush=True)
     for nr, nz in ((8, 96), (16, 192), (32, 384)):
         for order in (1, 2):
             rows.append(bench_mesh(f"axisym-{nr}x{nz}", axisymmetric_mesh(nr, nz), "axisymmetric",
-                                   order, repeats=repeats, solvers=("spsolve-mmd",
-                                                                    "pyamg-gmres")))
+                                   order, repeats=repeats, solvers=_table_solvers()))
             print(_row_text(rows[-1]), flush=True)
     return {"benchmark": "mechanics", "rows": rows,
             "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, full=full,
                                      repeats=repeats)}
 
 
+def _table_solvers() -> tuple[str, ...]:
+    from reference.fem.linsolve import available_linear_solvers
+
+    return available_linear_solvers()
+
+
 HEADER = (f"{'mesh':<18} {'Q':>2} {'elements':>9} {'dofs':>8} {'resid s':>8} {'jacob s':>8} "
-          f"{'lapl s':>8} {'ratio':>6} {'mmd s':>8} {'amg s':>8} {'amg it':>6} "
+          f"{'lapl s':>8} {'ratio':>6} {'slu s':>8} {'pard s':>8} {'amg s':>8} {'amg it':>6} "
           f"{'newton s':>9}")
 
 
 def _row_text(r: dict) -> str:
     s = r["solves"]
-    mmd = s.get("spsolve-mmd", {}).get("time_s", math.nan)
-    amg = s.get("pyamg-gmres", {}).get("time_s", math.nan)
-    it = s.get("pyamg-gmres", {}).get("iterations", "-")
+    t = {k: s.get(k, {}).get("time_s", math.nan) for k in ("superlu", "pardiso", "amg")}
+    it = s.get("amg", {}).get("iterations", "-")
     return (f"{r['mesh']:<18} {r['order']:>2} {r['n_elements']:>9} {r['n_dofs']:>8} "
             f"{r['residual_s']:8.3f} {r['jacobian_s']:8.3f} {r['laplacian_s']:8.3f} "
-            f"{r['assembly_ratio']:6.2f} {mmd:8.3f} {amg:8.3f} {it!s:>6} "
-            f"{r['newton_iteration_s']:9.3f}")
+            f"{r['assembly_ratio']:6.2f} {t['superlu']:8.3f} {t['pardiso']:8.3f} "
+            f"{t['amg']:8.3f} {it!s:>6} {r['newton_iteration_s']:9.3f}")
 
 
 def main(json_path: str = "bench_mechanics.json", *, full: bool = False,
-         repeats: int = 3, newton_only: bool = False, newton_repeats: int = 5) -> int:
-    newton_figures = bench_newton_iteration(repeats=newton_repeats)
+         repeats: int = 3, newton_only: bool = False, newton_repeats: int = 5,
+         load_steps: bool = True, solvers=None) -> int:
+    newton_figures = bench_newton_iteration(repeats=newton_repeats, solvers=solvers)
     print(newton_text(newton_figures) + "\n", flush=True)
+    steps = None
+    if load_steps:
+        steps = bench_load_steps()
+        print(load_steps_text(steps) + "\n", flush=True)
     if newton_only:
         result = {"benchmark": "mechanics", "rows": [],
                   "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, full=full,
@@ -307,6 +411,7 @@ def main(json_path: str = "bench_mechanics.json", *, full: bool = False,
         for r in result["rows"]:
             print(_row_text(r))
     result["newton_iteration"] = newton_figures
+    result["load_steps"] = steps
     write_json_atomic(json_path, result)
     print(f"wrote {json_path}")
     return 0
@@ -318,8 +423,15 @@ if __name__ == "__main__":
     ap.add_argument("--full", action="store_true", help="include the 73,728-element level 3")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--newton-only", action="store_true",
-                    help="only the Newton-iteration figures on the 3840-element cylinder")
+                    help="only the Newton-iteration and load-step figures on the "
+                         "3840-element cylinder")
     ap.add_argument("--newton-repeats", type=int, default=5)
+    ap.add_argument("--no-load-steps", action="store_true",
+                    help="skip the load-step solves (Newton iteration counts)")
+    ap.add_argument("--solvers", nargs="+", choices=list(SOLVER_CONFIGS),
+                    help="linear-solver configurations of the Newton-iteration figures "
+                         "(default: all available)")
     a = ap.parse_args()
     raise SystemExit(main(a.json, full=a.full, repeats=a.repeats, newton_only=a.newton_only,
-                          newton_repeats=a.newton_repeats))
+                          newton_repeats=a.newton_repeats, load_steps=not a.no_load_steps,
+                          solvers=a.solvers))

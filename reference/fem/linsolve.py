@@ -1,6 +1,7 @@
 """Linear solvers for the Newton steps: a small registry of ``solve(K, r) -> x``.
 
     solve = get_linear_solver("superlu")                  # the default
+    solve = get_linear_solver("pardiso")                  # the fast one, if installed
     solve = get_linear_solver("amg", coordinates=X, block_size=3, rtol=1e-10)
     dx = solve(K, -R)
 
@@ -8,33 +9,69 @@ Every solver takes a scipy sparse matrix K (n, n) and a vector r (n,) and return
 with K x = r; ``MechanicsSolver.solve(linear_solve=...)`` and :func:`reference.fem.newton.newton`
 accept any of them.
 
+Two exact rewrites of K x = r come first (``eliminate=True``, the default of every solver):
+
+- known rows: a row whose only nonzero is its diagonal (a Dirichlet row k_D u_i = r_i, as
+  ``MechanicsSolver.jacobian`` writes them) fixes x_i = r_i / K_ii; its column is moved to
+  the right-hand side (:func:`eliminate_known_rows`). The solution is the same; the matrix
+  left is the free-free block (plus the diagonal of the known rows), which for a
+  hyperelastic (variational) tangent such as the F-bar one is symmetric.
+- symmetry (``symmetric="auto"``): if that matrix is symmetric to ``rtol = 1e-12`` of its
+  largest entry (:func:`is_symmetric`, one transpose), PARDISO factorizes its upper
+  triangle by Cholesky (or LDL^T if it is indefinite) and AMG uses conjugate gradients,
+  instead of a nonsymmetric LU / GMRES. Nonsymmetric matrices (the lower-bound fluid, the
+  coupled problems) take the general path unchanged.
+
 Choices (times measured by ``verification/bench_mechanics.py`` on the 3840-hexahedron Q1
-cylinder, 13,167 dofs, 0.9 M nonzeros, F-bar tangent with Dirichlet rows, one core):
+cylinder, 13,167 dofs, 0.9 M nonzeros, F-bar tangent with Dirichlet rows, one core; the
+machine is noisy, +-20 %):
 
 ``"superlu"`` (:data:`DEFAULT_LINEAR_SOLVER`)
-    scipy's SuperLU, ``spsolve(K.tocsc(), r, permc_spec="COLAMD")``. Direct, deterministic
-    (the same x on every run and machine up to the BLAS), exact to round-off, no tuning,
-    always installed. The right choice for 2D / axisymmetric problems and small 3D meshes,
-    and whenever reproducibility matters more than speed. Its fill-in grows fast in 3D:
-    about 1.7-1.9 s on the cylinder, and memory-bound on finer 3D meshes.
+    scipy's SuperLU, ``spsolve(A.tocsc(), b, permc_spec="COLAMD")`` on the eliminated
+    system. Direct, deterministic (the same x on every run and machine up to the BLAS), exact
+    to round-off, no tuning, always installed. The right choice for 2D / axisymmetric problems
+    and small 3D meshes, and whenever reproducibility matters more than speed. Its fill-in
+    grows fast in 3D: about 1.7-2.4 s on the cylinder (3.3-3.5 s without the elimination).
+    COLAMD is the right ordering here: ``MMD_AT_PLUS_A`` on the un-eliminated tangent (its
+    Dirichlet rows make the pattern nonsymmetric) took 113 s with 5.5x the fill, and on the
+    eliminated one 2.3-3.2 s (less fill, slower factorization).
 ``"pardiso"``
     Intel MKL PARDISO through ``pypardiso`` (optional extra ``growthref[pardiso]``, pulls
-    MKL, ~200 MB). Direct, exact to round-off, with a much better fill-reducing ordering
-    (METIS) and supernodal kernels: about 0.4-0.6 s on the cylinder, i.e. 3-4x faster than
-    SuperLU. The right choice for 3D meshes up to a few 10^5 dofs when it is installed.
-    It factorizes every call (a Newton tangent is never the previous one), so timings are
-    honest; MKL's threading follows ``MKL_NUM_THREADS`` / ``OMP_NUM_THREADS``.
+    MKL, ~200 MB). Direct, exact to round-off (the relative residual is checked), with a
+    nested-dissection (METIS) ordering and supernodal kernels. On a symmetric eliminated
+    matrix it factorizes the upper triangle: Cholesky first, LDL^T with Bunch-Kaufman
+    pivoting from the first matrix that is not positive definite on (``spd="auto"``; the
+    inertia is kept in ``solve.inertia``). The symbolic analysis (ordering, elimination
+    tree) is kept and reused while the pattern does not change, which over a Newton solve
+    it does not (``reuse_analysis=True``); every call factorizes its own matrix (never a
+    stale factorization). About 0.08-0.12 s per solve on the cylinder with the analysis
+    reused, 0.16-0.2 s with a new analysis; 0.4 s as a nonsymmetric LU of the whole matrix
+    (the original path, ``eliminate=False, symmetric=False, reuse_analysis=False``). The
+    right choice for 3D meshes up to a few 10^5 dofs when it is installed. MKL's threading
+    follows ``MKL_NUM_THREADS`` / ``OMP_NUM_THREADS``. The solver holds MKL memory for its
+    factors until it is garbage collected or ``solve.free()`` is called.
 ``"amg"``
-    pyamg smoothed aggregation (one V-cycle) as the preconditioner of restarted GMRES, to
-    ``||K x - r|| <= rtol ||r||`` (default rtol 1e-10); raises :class:`LinearSolveError`
-    naming the iteration count and the residual if it does not get there. Pass the dof
-    coordinates and the block size (``coordinates=X (dim, n_nodes)``, ``block_size=dim``,
-    interleaved dofs) to aggregate by node with the rigid-body modes as near-null space, or
-    ``near_null_space=B (n, k)`` directly. Iterative: memory linear in n, but the nearly
-    incompressible fluid makes the tangent hard for AMG (about 45 GMRES iterations to 1e-10
-    on the cylinder, ~0.9-1.4 s), so at this size it does not beat a good direct solver; it
-    is the choice for meshes too large to factorize (e.g. cylinder level 3, 73,728
-    hexahedra, where SuperLU runs out of memory).
+    pyamg smoothed aggregation (one V-cycle) as the preconditioner of conjugate gradients
+    (symmetric eliminated matrix, symmetric Gauss-Seidel smoothing) or restarted GMRES
+    (otherwise), to ``||K x - r|| <= rtol ||r||`` (default rtol 1e-10); raises
+    :class:`LinearSolveError` naming the iteration count and the residual if it does not
+    get there. Pass the dof coordinates and the block size (``coordinates=X (dim, n_nodes)``,
+    ``block_size=dim``, interleaved dofs) to aggregate by node with the rigid-body modes as
+    near-null space, or ``near_null_space=B (n, k)`` directly. ``reuse_hierarchy=True``
+    keeps the aggregates and strength graph of the first matrix and rebuilds only the
+    prolongators and coarse matrices for the next ones with the same pattern (it saved
+    nothing measurable on the cylinder: the set-up is mostly the prolongator smoothing and
+    the Galerkin products). Iterative, memory linear in n, and honest about its limits: with
+    the fluid cavitated over most of the body (the benchmark state, axial stretch) it takes
+    20-25 CG iterations to 1e-10 (0.5-0.9 s on the cylinder; 40-45 GMRES iterations and
+    1.4-2.3 s on the un-eliminated matrix with pyamg's dense coarse solver, the original
+    path), but wherever the fluid bears load (J^* <= 1, e.g. u = 0 or axial compression)
+    kappa_f = 1 GPa makes the F-bar tangent nearly incompressible: its near-null space is the
+    large set of isochoric fields, not the six rigid modes, and CG stagnates (relative
+    residual 4e-7 at u = 0 and 4e-3 in compression after 1000 iterations; 100-600 iterations
+    at kappa_f = 1e5 Pa, 45-50 with no fluid). It then raises :class:`LinearSolveError`.
+    Use it only for cavitated (tensile) states on meshes too large to factorize; a robust
+    iterative solver here needs a mixed (u, p) form with a block preconditioner.
 """
 
 from __future__ import annotations
@@ -49,21 +86,151 @@ LinearSolver = Callable[[sp.spmatrix, np.ndarray], np.ndarray]
 
 LINEAR_SOLVERS = ("superlu", "pardiso", "amg")
 DEFAULT_LINEAR_SOLVER = "superlu"   # direct, deterministic, always installed
+SYMMETRY_RTOL = 1e-12               # |K - K^T| <= this * max|K| counts as symmetric
 
 
 class LinearSolveError(RuntimeError):
-    """An iterative solver did not reach its tolerance."""
+    """An iterative solver did not reach its tolerance, or a direct one lost accuracy."""
+
+
+# -------------------------------------------------------------------- exact rewrites
+
+def _csr(K) -> sp.csr_matrix:
+    """K as canonical CSR float64 (sorted indices, no duplicates); no copy if it is one."""
+    A = K if sp.issparse(K) and K.format == "csr" else sp.csr_matrix(K)
+    if A.dtype != np.float64:
+        A = A.astype(np.float64)
+    if not A.has_canonical_format:
+        A = A.copy()
+        A.sum_duplicates()
+    return A
+
+
+def _rows(A: sp.csr_matrix) -> np.ndarray:
+    """The row index of every stored entry of a CSR matrix, (nnz,)."""
+    return np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+
+
+def known_rows(K) -> np.ndarray:
+    """Rows whose only nonzero entry is a nonzero diagonal, as a bool mask (n,).
+
+    Such a row (a Dirichlet row k_D x_i = r_i) fixes x_i = r_i / K_ii on its own.
+    """
+    A = _csr(K)
+    return _known(A, _rows(A))[0]
+
+
+def _known(A: sp.csr_matrix, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(known rows (n,), off-diagonal entries (nnz,)) of a canonical CSR matrix."""
+    offdiag = A.indices != rows
+    has_offdiag = np.bincount(rows[offdiag & (A.data != 0.0)], minlength=A.shape[0]) > 0
+    return ~has_offdiag & (A.diagonal() != 0.0), offdiag
+
+
+def eliminate_known_rows(K, r: np.ndarray) -> tuple[sp.csr_matrix, np.ndarray]:
+    """The system (A, b) with the solution of K x = r and the known rows' columns removed.
+
+    x_k = r_k / K_kk for the rows k of :func:`known_rows`; A = K without the entries
+    K_ik (i != k) of those columns, b = r - sum_k K_ik x_k. Exact (no approximation): the
+    rows k of A x = b still read K_kk x_k = r_k. Returns K (as CSR) and r unchanged when
+    no row is known.
+    """
+    A, b, _mask = _eliminate(K, r)
+    return A, b
+
+
+def _eliminate(K, r) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """:func:`eliminate_known_rows` and the mask of the known rows."""
+    A = _csr(K)
+    r = np.asarray(r, dtype=float)
+    rows = _rows(A)
+    known, offdiag = _known(A, rows)
+    if not known.any():
+        return A, r, known
+    moved = known[A.indices] & offdiag                 # K_ik x_k -> right-hand side
+    x_known = np.zeros(A.shape[0])
+    x_known[known] = r[known] / A.diagonal()[known]
+    b = r - np.bincount(rows[moved], weights=A.data[moved] * x_known[A.indices[moved]],
+                        minlength=A.shape[0])
+    keep = ~(moved | (known[rows] & offdiag))          # and the stored zeros of known rows
+    indptr = np.zeros_like(A.indptr)
+    np.cumsum(np.bincount(rows[keep], minlength=A.shape[0]), out=indptr[1:])
+    out = sp.csr_matrix((A.data[keep], A.indices[keep], indptr), shape=A.shape)
+    out.has_canonical_format = True
+    return out, b, known
+
+
+def is_symmetric(K, rtol: float = SYMMETRY_RTOL) -> bool:
+    """Whether max|K - K^T| <= rtol max|K| (a square sparse matrix)."""
+    A = _csr(K)
+    if A.shape[0] != A.shape[1]:
+        return False
+    if A.nnz == 0:
+        return True
+    At = A.T.tocsr()
+    scale = float(np.abs(A.data).max())
+    if (np.array_equal(A.indptr, At.indptr) and np.array_equal(A.indices, At.indices)):
+        diff = float(np.abs(A.data - At.data).max())
+    else:
+        D = (A - At).tocsr()
+        diff = float(np.abs(D.data).max()) if D.nnz else 0.0
+    return diff <= rtol * scale
+
+
+def upper_triangle(A: sp.csr_matrix) -> sp.csr_matrix | None:
+    """The upper triangle (diagonal included) of a canonical CSR matrix, or None if a
+    diagonal entry is not stored (PARDISO's symmetric storage needs every one)."""
+    rows = _rows(A)
+    upper = A.indices >= rows
+    on_diag = np.bincount(rows[A.indices == rows], minlength=A.shape[0])
+    if not np.all(on_diag == 1):
+        return None
+    indptr = np.zeros_like(A.indptr)
+    np.cumsum(np.bincount(rows[upper], minlength=A.shape[0]), out=indptr[1:])
+    U = sp.csr_matrix((A.data[upper], A.indices[upper], indptr), shape=A.shape)
+    U.has_canonical_format = True
+    return U
+
+
+def _prepare(K, r, eliminate: bool, symmetric):
+    """(A, b, known, symmetric): the eliminated system, its known rows (a bool mask, all
+    False without ``eliminate``) and whether to treat it as symmetric."""
+    if symmetric not in ("auto", True, False):
+        raise ValueError(f"symmetric must be 'auto', True or False, got {symmetric!r}")
+    if eliminate:
+        A, b, known = _eliminate(K, r)
+    else:
+        A, b = _csr(K), np.asarray(r, dtype=float)
+        known = np.zeros(A.shape[0], dtype=bool)
+    sym = is_symmetric(A) if symmetric == "auto" else bool(symmetric)
+    return A, b, known, sym
+
+
+def _set_known(x: np.ndarray, A: sp.csr_matrix, b: np.ndarray, known: np.ndarray) -> None:
+    """x_k = b_k / A_kk on the known rows, exactly (the solvers give it to round-off)."""
+    if known.any():
+        x[known] = b[known] / A.diagonal()[known]
+
+
+def _relative_residual(A, x, b) -> float:
+    nb = float(np.linalg.norm(b))
+    return float(np.linalg.norm(A @ x - b)) / nb if nb > 0 else float(np.linalg.norm(A @ x))
 
 
 # -------------------------------------------------------------------- SuperLU
 
-def make_superlu(*, permc_spec: str = "COLAMD") -> LinearSolver:
-    """SuperLU with the column ordering ``permc_spec`` (scipy's names)."""
+def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True) -> LinearSolver:
+    """SuperLU with the column ordering ``permc_spec`` (scipy's names) on the system with
+    the known rows eliminated (``eliminate``, module docstring)."""
 
     def solve(K, r: np.ndarray) -> np.ndarray:
-        return spla.spsolve(sp.csc_matrix(K), r, permc_spec=permc_spec)
+        A, b, known, _ = _prepare(K, r, eliminate, False)
+        x = np.asarray(spla.spsolve(A.tocsc(), b, permc_spec=permc_spec), dtype=float)
+        _set_known(x, A, b, known)
+        return x.reshape(np.shape(r))
 
-    solve.__doc__ = f"K x = r by SuperLU (permc_spec={permc_spec!r})."
+    solve.__doc__ = (f"K x = r by SuperLU (permc_spec={permc_spec!r}, "
+                     f"eliminate={eliminate}).")
     return solve
 
 
@@ -81,24 +248,121 @@ def pardiso_available() -> bool:
     return True
 
 
-def make_pardiso() -> LinearSolver:
-    """MKL PARDISO via pypardiso; ImportError naming the extra if it is not installed."""
-    try:
-        import pypardiso
-        from pypardiso.scipy_aliases import pypardiso_solver
-    except ImportError as exc:
-        raise ImportError("linear solver 'pardiso' needs the optional dependency pypardiso: "
-                          "pip install 'growthref[pardiso]'") from exc
+_PARDISO_RTOL = 1e-8   # a direct solve worse than this is an error (never in practice)
 
-    def solve(K, r: np.ndarray) -> np.ndarray:
-        # pypardiso reuses the factorization of an identical matrix; a Newton tangent is
-        # never the previous one, so drop it and always factorize (no stale state)
-        pypardiso_solver.remove_stored_factorization()
-        x = pypardiso.spsolve(sp.csr_matrix(K, dtype=float), np.asarray(r, dtype=float))
-        return np.asarray(x).reshape(np.shape(r))
 
-    solve.__doc__ = "K x = r by MKL PARDISO (pypardiso), factorized every call."
-    return solve
+class PardisoSolver:
+    """K x = r by MKL PARDISO (pypardiso) with the analysis reused across calls.
+
+    Parameters
+    ----------
+    eliminate : eliminate the known (Dirichlet) rows first (module docstring).
+    symmetric : ``"auto"`` (check), ``True`` (trust: factorize the upper triangle) or
+        ``False`` (nonsymmetric LU, matrix type 11).
+    spd : for symmetric matrices, ``"auto"`` (Cholesky, matrix type 2, switching to LDL^T,
+        type -2, for good at the first matrix that is not positive definite), ``True``
+        (Cholesky only) or ``False`` (LDL^T only).
+    reuse_analysis : keep the symbolic analysis while the matrix pattern and type are the
+        same (phase 23, factorize and solve); otherwise analyse every call (phase 13).
+
+    Attributes: ``analyses`` and ``factorizations`` (counts), ``matrix_type`` (of the last
+    call), ``inertia`` ((positive, negative) eigenvalue counts of the last symmetric
+    factorization: (n, 0) after a Cholesky; ``None`` for LU), ``relative_residual`` (last call).
+    """
+
+    def __init__(self, *, eliminate: bool = True, symmetric="auto", spd="auto",
+                 reuse_analysis: bool = True):
+        try:
+            from pypardiso import PyPardisoSolver
+        except ImportError as exc:
+            raise ImportError("linear solver 'pardiso' needs the optional dependency "
+                              "pypardiso: pip install 'growthref[pardiso]'") from exc
+        if symmetric not in ("auto", True, False):
+            raise ValueError(f"symmetric must be 'auto', True or False, got {symmetric!r}")
+        if spd not in ("auto", True, False):
+            raise ValueError(f"spd must be 'auto', True or False, got {spd!r}")
+        self.eliminate, self.symmetric, self.spd = eliminate, symmetric, spd
+        self.reuse_analysis = bool(reuse_analysis)
+        self._solver = PyPardisoSolver()
+        self._indefinite = spd is False
+        self._analysed: tuple | None = None      # (matrix type, indptr, indices)
+        self.analyses = self.factorizations = 0
+        self.matrix_type: int | None = None
+        self.inertia: tuple[int, int] | None = None
+        self.relative_residual = float("nan")
+
+    def __repr__(self) -> str:
+        return (f"PardisoSolver(eliminate={self.eliminate}, symmetric={self.symmetric!r}, "
+                f"spd={self.spd!r}, reuse_analysis={self.reuse_analysis})")
+
+    def _pardiso(self, M: sp.csr_matrix, b: np.ndarray, mtype: int) -> np.ndarray:
+        """One PARDISO call: analysis + factorization + solve, or only the last two."""
+        s = self._solver
+        key = self._analysed
+        same = (self.reuse_analysis and key is not None and key[0] == mtype
+                and np.array_equal(key[1], M.indptr) and np.array_equal(key[2], M.indices))
+        if not same:
+            self.free()
+        s.set_matrix_type(mtype)
+        s.set_phase(23 if same else 13)
+        try:
+            x = s._call_pardiso(M, np.asfortranarray(b.reshape(-1, 1)))
+        except Exception:
+            self._analysed = (mtype, None, None)     # release what the failed call holds
+            self.free()
+            raise
+        if not same:
+            self._analysed = (mtype, M.indptr.copy(), M.indices.copy())
+            self.analyses += 1
+        self.factorizations += 1
+        return x.ravel()
+
+    def __call__(self, K, r: np.ndarray) -> np.ndarray:
+        from pypardiso.pardiso_wrapper import PyPardisoError
+
+        A, b, known, sym = _prepare(K, r, self.eliminate, self.symmetric)
+        M = upper_triangle(A) if sym else None
+        if M is None:
+            mtype, M = 11, A
+            if not np.diff(M.indptr).all():       # PARDISO crashes on an empty row
+                raise LinearSolveError("pardiso: the matrix has an empty row (singular)")
+        else:
+            mtype = -2 if self._indefinite else 2
+        try:
+            x = self._pardiso(M, b, mtype)
+        except PyPardisoError as exc:
+            # -4: a zero or negative pivot, i.e. not positive definite: LDL^T from now on
+            if not (mtype == 2 and self.spd == "auto" and getattr(exc, "value", None) == -4):
+                raise
+            self._indefinite, mtype = True, -2
+            x = self._pardiso(M, b, mtype)
+        _set_known(x, A, b, known)
+        self.matrix_type = mtype
+        self.inertia = {2: (A.shape[0], 0), 11: None}.get(
+            mtype, (int(self._solver.get_iparm(22)), int(self._solver.get_iparm(23))))
+        self.relative_residual = _relative_residual(A, x, b)
+        if not self.relative_residual <= _PARDISO_RTOL:
+            raise LinearSolveError(f"pardiso: relative residual {self.relative_residual:.3e}"
+                                   f" > {_PARDISO_RTOL:.0e} (matrix type {mtype})")
+        return x.reshape(np.shape(r))
+
+    def free(self) -> None:
+        """Release PARDISO's memory (factors and analysis); the next call analyses anew."""
+        if self._analysed is not None:
+            self._solver.set_matrix_type(self._analysed[0])
+            self._solver.free_memory(everything=True)
+            self._analysed = None
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001 - interpreter shutdown: nothing to release into
+            pass
+
+
+def make_pardiso(**options) -> LinearSolver:
+    """A :class:`PardisoSolver`; ImportError naming the extra if pypardiso is missing."""
+    return PardisoSolver(**options)
 
 
 # -------------------------------------------------------------------- AMG
@@ -125,58 +389,124 @@ def rigid_body_modes(coordinates: np.ndarray) -> np.ndarray:
     return np.stack([m.ravel() for m in modes], axis=1)
 
 
-def make_amg(*, rtol: float = 1e-10, maxiter: int = 400, restart: int = 50,
-             coordinates: np.ndarray | None = None, block_size: int = 1,
-             near_null_space: np.ndarray | None = None, symmetry: str = "nonsymmetric",
-             max_coarse: int = 500) -> LinearSolver:
-    """Smoothed-aggregation AMG preconditioned GMRES to ``||K x - r|| <= rtol ||r||``.
+class AMGSolver:
+    """Smoothed-aggregation AMG preconditioned CG / GMRES to ``||K x - r|| <= rtol ||r||``.
 
     Parameters
     ----------
-    rtol : relative tolerance on the true residual.
-    maxiter : total GMRES iterations allowed (inner iterations, over all restarts).
+    rtol : relative tolerance on the true residual of K x = r.
+    maxiter : total Krylov iterations allowed (GMRES: inner iterations, over all restarts).
     restart : GMRES restart length.
     coordinates : (dim, n_nodes) dof locations, dofs interleaved (dof = dim * node + i):
         the rigid-body modes become the near-null space (needs ``block_size = dim``).
     block_size : dofs per node; > 1 aggregates nodes (K as BSR with blocks of this size).
     near_null_space : (n, k) candidate vectors, instead of ``coordinates``.
-    symmetry : pyamg's ``"nonsymmetric"`` (general, the default) or ``"hermitian"``.
+    symmetry : ``"auto"`` (CG with a symmetric hierarchy if the eliminated matrix is
+        symmetric, else GMRES with a nonsymmetric one), ``"hermitian"`` or
+        ``"nonsymmetric"`` (forced).
     max_coarse : size of the coarsest (directly solved) level.
-    """
-    if not 0.0 < rtol < 1.0:
-        raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
-    if coordinates is not None and near_null_space is not None:
-        raise ValueError("give coordinates or near_null_space, not both")
-    if coordinates is not None:
-        if np.shape(coordinates)[0] != block_size:
-            raise ValueError(f"coordinates of dimension {np.shape(coordinates)[0]} need "
-                             f"block_size={np.shape(coordinates)[0]}, got {block_size}")
-        near_null_space = rigid_body_modes(coordinates)
-    import pyamg
+    coarse_solver : pyamg's solver of the coarsest level; ``"splu"`` (sparse LU, the
+        default here) instead of pyamg's ``"pinv"``, whose dense pseudo-inverse of the
+        ~1000-dof coarse level of the cylinder cost 0.47 s at the first V-cycle.
+    eliminate : eliminate the known (Dirichlet) rows first (module docstring).
+    reuse_hierarchy : keep the aggregates and tentative prolongators of the first matrix
+        and rebuild only the smoothed prolongators and coarse matrices for the next ones
+        with the same pattern.
 
-    def solve(K, r: np.ndarray) -> np.ndarray:
+    Attributes: ``iterations`` (Krylov iterations of the last call), ``krylov`` (``"cg"``
+    or ``"gmres"``), ``setups`` (hierarchies built from scratch).
+    """
+
+    def __init__(self, *, rtol: float = 1e-10, maxiter: int = 400, restart: int = 50,
+                 coordinates: np.ndarray | None = None, block_size: int = 1,
+                 near_null_space: np.ndarray | None = None, symmetry: str = "auto",
+                 max_coarse: int = 500, coarse_solver: str = "splu",
+                 eliminate: bool = True, reuse_hierarchy: bool = False):
+        if not 0.0 < rtol < 1.0:
+            raise ValueError(f"rtol must be in (0, 1), got {rtol!r}")
+        if symmetry not in ("auto", "hermitian", "nonsymmetric"):
+            raise ValueError(f"symmetry must be 'auto', 'hermitian' or 'nonsymmetric', "
+                             f"got {symmetry!r}")
+        if coordinates is not None and near_null_space is not None:
+            raise ValueError("give coordinates or near_null_space, not both")
+        if coordinates is not None:
+            if np.shape(coordinates)[0] != block_size:
+                raise ValueError(f"coordinates of dimension {np.shape(coordinates)[0]} need "
+                                 f"block_size={np.shape(coordinates)[0]}, got {block_size}")
+            near_null_space = rigid_body_modes(coordinates)
+        import pyamg  # noqa: F401 - fail at construction, not at the first solve
+
+        self.rtol, self.maxiter, self.restart = rtol, maxiter, restart
+        self.block_size, self.B = block_size, near_null_space
+        self.symmetry, self.max_coarse, self.coarse_solver = symmetry, max_coarse, coarse_solver
+        self.eliminate, self.reuse_hierarchy = eliminate, reuse_hierarchy
+        self.iterations = 0
+        self.krylov: str | None = None
+        self.setups = 0
+        self._kept: tuple | None = None     # (symmetry, indptr, indices, aggregates, C)
+
+    def _hierarchy(self, A: sp.csr_matrix, symmetry: str):
+        import pyamg
+
+        A_amg = A.tobsr(blocksize=(self.block_size,) * 2) if self.block_size > 1 else A
+        # pyamg's default smoother, symmetric block Gauss-Seidel: a symmetric V-cycle
+        kw = dict(B=self.B, symmetry=symmetry, max_coarse=self.max_coarse,
+                  coarse_solver=self.coarse_solver)
+        kept = self._kept
+        if (self.reuse_hierarchy and kept is not None and kept[0] == symmetry
+                and np.array_equal(kept[1], A.indptr) and np.array_equal(kept[2], A.indices)):
+            kw["aggregate"] = [("predefined", {"AggOp": agg}) for agg in kept[3]]
+            kw["strength"] = [("predefined", {"C": C}) for C in kept[4]]
+            kw["max_levels"] = len(kept[3]) + 1
+            return pyamg.smoothed_aggregation_solver(A_amg, **kw)
+        ml = pyamg.smoothed_aggregation_solver(A_amg, keep=self.reuse_hierarchy, **kw)
+        self.setups += 1
+        if self.reuse_hierarchy and len(ml.levels) > 1:      # one level: nothing to keep
+            aggs = [lvl.AggOp.tocsr() for lvl in ml.levels[:-1]]
+            strength = [lvl.C.tocsr() for lvl in ml.levels[:-1]]
+            self._kept = (symmetry, A.indptr.copy(), A.indices.copy(), aggs, strength)
+        return ml
+
+    def __call__(self, K, r: np.ndarray) -> np.ndarray:
         r = np.asarray(r, dtype=float)
-        r_norm = float(np.linalg.norm(r))
-        if r_norm == 0.0:
+        if float(np.linalg.norm(r)) == 0.0:
+            self.iterations = 0
             return np.zeros_like(r)
-        A = sp.csr_matrix(K, dtype=float)
-        A_amg = A.tobsr(blocksize=(block_size, block_size)) if block_size > 1 else A
-        ml = pyamg.smoothed_aggregation_solver(A_amg, B=near_null_space, symmetry=symmetry,
-                                               max_coarse=max_coarse)
+        sym = {"hermitian": True, "nonsymmetric": False}.get(self.symmetry, "auto")
+        A, b, known, sym = _prepare(K, r, self.eliminate, sym)
+        symmetry = "hermitian" if sym else "nonsymmetric"
+        ml = self._hierarchy(A, symmetry)
+        # the tolerance is on the original system, ||K x - r|| <= rtol ||r||: with the known
+        # rows set exactly afterwards, its residual is that of A x = b on the free rows
+        b_norm = float(np.linalg.norm(b))
+        r_norm = float(np.linalg.norm(r))
+        krylov_rtol = self.rtol * r_norm / b_norm if b_norm > 0 else self.rtol
         residuals: list[float] = []
-        x, _ = spla.gmres(A, r, M=ml.aspreconditioner(), rtol=rtol, atol=0.0,
-                          restart=restart, maxiter=max(1, -(-maxiter // restart)),
-                          callback=residuals.append, callback_type="pr_norm")
-        rel = float(np.linalg.norm(A @ x - r)) / r_norm
-        if not rel <= rtol:
-            raise LinearSolveError(f"amg-gmres did not converge: relative residual {rel:.3e}"
-                                   f" > rtol {rtol:.1e} after {len(residuals)} iterations")
-        solve.iterations = len(residuals)
+        M = ml.aspreconditioner()
+        if sym:
+            x, _ = spla.cg(A, b, M=M, rtol=krylov_rtol, atol=0.0,
+                           maxiter=self.maxiter, callback=lambda xk: residuals.append(0.0))
+            self.krylov = "cg"
+        else:
+            x, _ = spla.gmres(A, b, M=M, rtol=krylov_rtol, atol=0.0,
+                              restart=self.restart,
+                              maxiter=max(1, -(-self.maxiter // self.restart)),
+                              callback=residuals.append, callback_type="pr_norm")
+            self.krylov = "gmres"
+        self.iterations = len(residuals)
+        _set_known(x, A, b, known)
+        K_csr = _csr(K)
+        rel = float(np.linalg.norm(K_csr @ x - r)) / r_norm
+        if not rel <= self.rtol:
+            raise LinearSolveError(f"amg-{self.krylov} did not converge: relative residual "
+                                   f"{rel:.3e} > rtol {self.rtol:.1e} after "
+                                   f"{len(residuals)} iterations")
         return x
 
-    solve.iterations = 0
-    solve.__doc__ = f"K x = r by SA-AMG preconditioned GMRES to rtol {rtol:g}."
-    return solve
+
+def make_amg(**options) -> LinearSolver:
+    """An :class:`AMGSolver` (options as its parameters)."""
+    return AMGSolver(**options)
 
 
 # -------------------------------------------------------------------- registry

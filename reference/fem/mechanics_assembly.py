@@ -15,7 +15,11 @@ B_p[a*2 + 0]_theta,theta = N_a / R (the hoop term), and the measure R dR dZ.
 B is mostly zeros, so the kernel never forms it: :meth:`MechanicsAssembler.apply_Bt`
 computes sum_x B_p[x, m] V_p[x, ...] from the gradients dN_a/dX_L (and N_a / R) alone, and
 the tangent is two such products, K_e = sum_p B_p^T (B_p^T diag_p^T)^T (about 3x fewer
-flops than the dense triple product, no (e, q, 9, m) array). The global matrix is assembled
+flops than the dense triple product, no (e, q, 9, m) array). In 3D the block-diagonal part
+is two batched matrix products instead (per point over L, then per element over the
+points and J together: :meth:`MechanicsAssembler._diag_matrices_3d`), and the low-rank
+couplings of every term one product over (term, point), with B^T of each distinct vector
+computed once. The global matrix is assembled
 into a :class:`~reference.fem.assembly.SparsityPattern` computed once per assembler (one
 ``np.bincount`` per Jacobian, no COO -> CSR conversion). The original dense-B kernel and the
 COO assembly are kept (``kernel = "dense"``, ``sparse_assembly = "coo"``) as readable
@@ -206,14 +210,49 @@ class MechanicsAssembler:
         """K_e (e, m, m) from the F-space tangent of elements ``sl``."""
         if not self._use_structured_kernel():
             return self.element_matrices_dense(sl, T)
-        # (diag_p B_p)^T = B_p^T diag_p^T, then K_e = sum_p B_p^T (diag_p B_p)
-        DB_t = self.apply_Bt(np.swapaxes(T.diag, 2, 3), sl)             # (e, q, n, x)
-        Ke = self.apply_Bt(np.swapaxes(DB_t, 2, 3), sl, sum_points=True)  # (e, m, n)
-        for L, C, Rv in T.lowrank:
-            BL = self.apply_Bt(L, sl)                                     # (e, q, m)
-            BR = self.apply_Bt(Rv, sl)
-            Ke += np.swapaxes(BL, 1, 2) @ (C @ BR)
+        if self.geometry == "3d":
+            Ke = self._diag_matrices_3d(sl, T.diag)
+        else:
+            # (diag_p B_p)^T = B_p^T diag_p^T, then K_e = sum_p B_p^T (diag_p B_p)
+            DB_t = self.apply_Bt(np.swapaxes(T.diag, 2, 3), sl)             # (e, q, n, x)
+            Ke = self.apply_Bt(np.swapaxes(DB_t, 2, 3), sl, sum_points=True)  # (e, m, n)
+        if T.lowrank:
+            Ke += self._lowrank_matrices(sl, T.lowrank)
         return Ke
+
+    def _diag_matrices_3d(self, sl: slice, diag: np.ndarray) -> np.ndarray:
+        """sum_p B_p^T diag_p B_p in 3D as two batched matrix products (e, m, m).
+
+        With B_p[iJ, (a, j)] = delta_ij G_aJ: T[p, J, i, k, b] = sum_L diag_p[iJ, kL] G_pbL
+        per point, then K[(a, i), (b, k)] = sum_(p, J) G_paJ T[p, J, i, k, b] per element
+        (one product over points and J together).
+        """
+        G = self.G[sl]                                                    # (e, q, a, L)
+        e, q, a, _ = G.shape
+        D = diag.reshape(e, q, 3, 3, 3, 3).transpose(0, 1, 3, 2, 4, 5).reshape(e, q, 27, 3)
+        Tm = (D @ np.swapaxes(G, 2, 3)).reshape(e, q * 3, 9 * a)          # ((p, J), (i, k, b))
+        GJ = G.transpose(0, 2, 1, 3).reshape(e, a, q * 3)                 # (e, a, (p, J))
+        K = (GJ @ Tm).reshape(e, a, 3, 3, a)                              # (e, a, i, k, b)
+        return K.transpose(0, 1, 2, 4, 3).reshape(e, 3 * a, 3 * a)
+
+    def _lowrank_matrices(self, sl: slice, lowrank) -> np.ndarray:
+        """sum_t (B^T left_t)^T coupling_t (B^T right_t) (e, m, m): B^T of each distinct
+        vector once (one :meth:`apply_Bt`), the terms as one product over (t, p)."""
+        vectors: list[np.ndarray] = []
+        slot: dict[int, int] = {}
+        for L, _C, Rv in lowrank:
+            for V in (L, Rv):
+                if id(V) not in slot:
+                    slot[id(V)] = len(vectors)
+                    vectors.append(V)
+        BV = self.apply_Bt(np.stack(vectors, axis=-1), sl)               # (e, q, m, t)
+        BV = np.moveaxis(BV, -1, 0)                                       # (t, e, q, m)
+        left = np.stack([BV[slot[id(L)]] for L, _C, _R in lowrank], axis=1)   # (e, t, q, m)
+        right = np.stack([BV[slot[id(Rv)]] for _L, _C, Rv in lowrank], axis=1)
+        C = np.stack([C for _L, C, _R in lowrank], axis=1)                # (e, t, q, q)
+        e, t, q, m = left.shape
+        return (np.swapaxes(left.reshape(e, t * q, m), 1, 2)
+                @ (C @ right).reshape(e, t * q, m))
 
     def element_matrices_dense(self, sl: slice, T: ElementTangent) -> np.ndarray:
         """K_e (e, m, m) with the dense B (the original kernel; readable, slower)."""

@@ -33,8 +33,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from reference.mechanics.tissue import QuadratureFields, inverse_transpose_derivative
-from reference.tensor import inv, transpose
+from reference.mechanics.tissue import QuadratureFields
 
 FORMULATIONS = ("fbar", "plain")
 
@@ -98,7 +97,7 @@ def element_stress_and_tangent(F: np.ndarray, w: np.ndarray, model, fields: Quad
         A = model.tangent(F, fields).reshape(F.shape[:-2] + (9, 9))
         return S, ElementTangent(w[..., None, None] * A)
 
-    J = np.linalg.det(F)
+    m, J = _inverse_transpose_and_det(F)                    # F^-T, det F
     if np.any(J <= 0.0):
         raise ValueError("det F <= 0 at a quadrature point (element inverted)")
     theta = projected_dilatation(J, Pm)
@@ -107,7 +106,6 @@ def element_stress_and_tangent(F: np.ndarray, w: np.ndarray, model, fields: Quad
     phi = (theta / J) ** (1.0 / 3.0)
     Fb = phi[..., None, None] * F
     Pb = model.first_piola(Fb, fields)
-    m = transpose(inv(F))                                   # F^-T
     sig = w * np.einsum("eqij,eqij->eq", Pb, Fb) / 3.0
     D = np.einsum("eq,eqp->ep", sig / theta, Pm)
     S = (w * phi)[..., None, None] * Pb + (J * D - sig)[..., None, None] * m
@@ -122,23 +120,53 @@ def element_stress_and_tangent(F: np.ndarray, w: np.ndarray, model, fields: Quad
     n9 = J[..., None] * m9                                  # dJ/dF = J F^-T
     beta = phi / 3.0
     alpha = phi[..., :, None] * Pm / (3.0 * theta[..., :, None])   # d phi_p/d F_r part
-    a9 = np.einsum("eqxy,eqy->eqx", A9, F9)                 # A : F
-    g9 = np.einsum("eqx,eqxy->eqy", Fb9, A9) + Pb9          # d(Pbar:Fbar)/dFbar
+    a9 = (A9 @ F9[..., None])[..., 0]                       # A : F
+    g9 = (Fb9[..., None, :] @ A9)[..., 0, :] + Pb9          # d(Pbar:Fbar)/dFbar
     gF = np.einsum("eqx,eqx->eq", g9, F9)
     zeta = (w / 3.0)[..., None] * (phi[..., None] * g9 - (gF * beta)[..., None] * m9)
     eta = w * gF / 3.0
-    Gamma = (np.einsum("eqp,eq,eqr->epr", Pm, eta / theta, alpha)
-             - np.einsum("eqp,eq,eqr->epr", Pm, sig / theta**2, Pm))
-    outer = lambda a, b: a[..., :, None] * b[..., None, :]
-    diag = ((w * phi**2)[..., None, None] * A9
-            - (w * beta)[..., None, None] * outer(Pb9, m9)
-            - (w * phi * beta)[..., None, None] * outer(a9, m9)
-            + D[..., None, None] * outer(m9, n9)
-            - outer(m9, zeta)
-            + (J * D - sig)[..., None, None]
-            * inverse_transpose_derivative(F).reshape(sh + (9, 9)))
+    Gamma = Pm.transpose(0, 2, 1) @ ((eta / theta)[..., None] * alpha
+                                     - (sig / theta**2)[..., None] * Pm)
+    # diag = w phi^2 A - w beta (Pbar + phi A:F) (x) m + m (x) (D n - zeta)
+    #        + (J D - sig) d(F^-T)/dF,  d(F^-T)_iJ/dF_kL = -m_iL m_kJ;
+    # the two outer products as one (9 x 2)(2 x 9) product per point
+    left = np.stack([-(w * beta)[..., None] * (Pb9 + phi[..., None] * a9), m9], axis=-2)
+    right = np.stack([m9, D[..., None] * n9 - zeta], axis=-2)
+    diag = (w * phi**2)[..., None, None] * A9
+    diag += np.swapaxes(left, -1, -2) @ right
+    diag -= _transposed_outer((J * D - sig)[..., None] * m9, m9)
     u9 = w[..., None] * (Pb9 + phi[..., None] * a9) - eta[..., None] * m9
     lowrank = [(u9, alpha, n9),
                (n9, np.swapaxes(Pm, 1, 2) / theta[:, None, :], zeta),
                (n9, Gamma, n9)]
     return S, ElementTangent(diag, lowrank)
+
+
+def _inverse_transpose_and_det(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(F^-T, det F) of (..., 3, 3) by cofactors, F^-T = cof F / det F (5-10x faster than
+    ``np.linalg.inv`` and ``det`` on batches of 3 x 3; equal to round-off for the well
+    conditioned F of an admissible state). det F <= 0 gives a meaningless F^-T (the caller
+    raises)."""
+    a, b, c = F[..., 0, 0], F[..., 0, 1], F[..., 0, 2]
+    d, e, f = F[..., 1, 0], F[..., 1, 1], F[..., 1, 2]
+    g, h, i = F[..., 2, 0], F[..., 2, 1], F[..., 2, 2]
+    cof = np.empty(F.shape)
+    cof[..., 0, 0], cof[..., 0, 1], cof[..., 0, 2] = e * i - f * h, f * g - d * i, d * h - e * g
+    cof[..., 1, 0], cof[..., 1, 1], cof[..., 1, 2] = c * h - b * i, a * i - c * g, b * g - a * h
+    cof[..., 2, 0], cof[..., 2, 1], cof[..., 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
+    J = a * cof[..., 0, 0] + b * cof[..., 0, 1] + c * cof[..., 0, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        m = cof / J[..., None, None]
+    return m, J
+
+
+_i, _J, _k, _L = np.meshgrid(*(range(3),) * 4, indexing="ij")
+_GATHER_iL = np.eye(9)[(3 * _i + _L).ravel()].T                     # (9, 81) 0/1
+_GATHER_kJ = np.eye(9)[(3 * _k + _J).ravel()].T
+
+
+def _transposed_outer(a9: np.ndarray, b9: np.ndarray) -> np.ndarray:
+    """T[..., iJ, kL] = a_iL b_kJ for (..., 9) tensors, (..., 9, 9): two gathers as BLAS
+    matrix products and one contiguous product (a transposed broadcast runs numpy inner
+    loops of length 3, 3-5x slower)."""
+    return ((a9 @ _GATHER_iL) * (b9 @ _GATHER_kJ)).reshape(a9.shape[:-1] + (9, 9))

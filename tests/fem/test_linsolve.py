@@ -1,5 +1,8 @@
 """The linear-solver registry: every available solver solves small SPD and nonsymmetric
-sparse systems to its tolerance; unknown names and a missing pypardiso fail clearly."""
+sparse systems, and mechanics tangents with Dirichlet rows, to its tolerance; the exact
+rewrites (elimination of the known rows, the symmetry test) keep the solution; PARDISO
+reuses its analysis only for an unchanged pattern and picks Cholesky, LDL^T or LU; unknown
+names and a missing pypardiso fail clearly."""
 
 from __future__ import annotations
 
@@ -12,9 +15,13 @@ from reference.fem.linsolve import (
     LINEAR_SOLVERS,
     LinearSolveError,
     available_linear_solvers,
+    eliminate_known_rows,
     get_linear_solver,
+    is_symmetric,
+    known_rows,
     pardiso_available,
     rigid_body_modes,
+    upper_triangle,
 )
 
 TOLERANCE = {"superlu": 1e-12, "pardiso": 1e-12, "amg": 1e-10}
@@ -35,6 +42,34 @@ def _convection_diffusion_2d(n: int) -> sp.csr_matrix:
 
 def _relative_residual(K, x, r) -> float:
     return float(np.linalg.norm(K @ x - r) / np.linalg.norm(r))
+
+
+def _with_dirichlet_rows(K: sp.csr_matrix, rows: np.ndarray, k_D: float = 3.0) -> sp.csr_matrix:
+    """K with ``rows`` replaced by k_D times the identity (as MechanicsSolver.jacobian)."""
+    mask = np.ones(K.shape[0])
+    mask[rows] = 0.0
+    D = sp.csr_matrix((np.full(rows.size, k_D), (rows, rows)), shape=K.shape)
+    return (sp.diags(mask) @ K + D).tocsr()
+
+
+def _mechanics(fluid: str = "upper", n: int = 2):
+    """A small 3D F-bar mechanics solver (box, Dirichlet on three faces) and a state."""
+    from reference.fem.mechanics_solver import Dirichlet, MechanicsProblem, MechanicsSolver
+    from reference.fem.spaces import box_mesh
+    from reference.mechanics import TissueModel, WLCCollagen
+
+    bcs = [Dirichlet(lambda x: np.isclose(x[2], 0.0), 2, 0.0),
+           Dirichlet(lambda x: np.isclose(x[2], 1.0), 2, 0.1),
+           Dirichlet(lambda x: np.isclose(x[0], 0.0), 0, 0.0),
+           Dirichlet(lambda x: np.isclose(x[1], 0.0), 1, 0.0)]
+    s = MechanicsSolver(MechanicsProblem(
+        mesh=box_mesh(n), geometry="3d", order=1,
+        model=TissueModel(WLCCollagen(), fluid=fluid),
+        fields={"rho0_c": 500.0, "rho0_c_ini": 480.0, "rho0_f": 500.0, "rho0_f_sat": 500.0},
+        dirichlet=bcs))
+    X = s.doflocs
+    u = np.stack([-0.03 * X[0], -0.03 * X[1] + 0.01 * np.sin(3 * X[2]), 0.1 * X[2]], axis=1)
+    return s, u.ravel()
 
 
 @pytest.mark.parametrize("name", available_linear_solvers())
@@ -128,7 +163,157 @@ def test_pardiso_factorizes_every_call():
     """A second matrix with the same pattern gets its own factorization (no stale reuse)."""
     solve = get_linear_solver("pardiso")
     K1 = _convection_diffusion_2d(12)
-    K2 = K1 + sp.eye(K1.shape[0], format="csr")
+    K2 = (K1 + sp.eye(K1.shape[0], format="csr")).tocsr()
     r = np.ones(K1.shape[0])
     for K in (K1, K2, K1):
         assert _relative_residual(K, solve(K, r), r) <= 1e-12
+    assert solve.factorizations == 3
+
+
+# ------------------------------------------------------------------ exact rewrites
+
+def test_known_rows_are_the_rows_with_only_a_diagonal():
+    K = _laplacian_2d(6)
+    rows = np.array([0, 5, 17, 35])
+    Kd = _with_dirichlet_rows(K, rows)
+    assert np.array_equal(np.flatnonzero(known_rows(Kd)), rows)
+    C = Kd.tocoo()                                # a stored zero does not make it unknown
+    Kd_zeros = sp.coo_matrix((np.r_[C.data, 0.0], (np.r_[C.row, rows[0]], np.r_[C.col, 1])),
+                             shape=Kd.shape).tocsr()
+    assert Kd_zeros.nnz == Kd.nnz + 1
+    assert np.array_equal(np.flatnonzero(known_rows(Kd_zeros)), rows)
+    assert not known_rows(K).any()
+
+
+def test_elimination_keeps_the_solution_and_restores_symmetry():
+    K = _laplacian_2d(8)
+    rows = np.array([0, 7, 20, 63])
+    Kd = _with_dirichlet_rows(K, rows)
+    assert not is_symmetric(Kd)                   # Dirichlet rows break the symmetry
+    r = np.random.default_rng(5).standard_normal(K.shape[0])
+    A, b = eliminate_known_rows(Kd, r)
+    assert is_symmetric(A)
+    assert np.array_equal(np.flatnonzero(known_rows(A)), rows)
+    assert A[rows].nnz == rows.size and A[:, rows].nnz == rows.size   # rows and columns gone
+    x = np.linalg.solve(Kd.toarray(), r)
+    assert np.allclose(np.linalg.solve(A.toarray(), b), x, rtol=0, atol=1e-12)
+    A0, b0 = eliminate_known_rows(K, r)           # nothing known: unchanged
+    assert A0 is K or (A0 != K).nnz == 0
+    assert np.array_equal(b0, r)
+
+
+def test_symmetry_test_tolerates_round_off_only():
+    K = _laplacian_2d(6).astype(float)
+    P = K.copy()
+    P.data = P.data * (1.0 + 1e-15 * np.random.default_rng(2).standard_normal(P.nnz))
+    assert is_symmetric(P)
+    Q = K.copy().tolil()
+    Q[0, 1] += 1e-6
+    assert not is_symmetric(Q.tocsr())
+    assert not is_symmetric(_convection_diffusion_2d(6))
+
+
+def test_upper_triangle_keeps_the_diagonal_or_refuses():
+    K = _laplacian_2d(5)
+    U = upper_triangle(K)
+    assert np.allclose((U + sp.triu(U, 1).T).toarray(), K.toarray())
+    K0 = K.tolil()
+    K0.setdiag(0.0)
+    K0 = K0.tocsr()
+    K0.eliminate_zeros()
+    assert upper_triangle(K0) is None             # PARDISO's symmetric storage needs it
+
+
+@pytest.mark.parametrize("name", available_linear_solvers())
+@pytest.mark.parametrize("system", [_laplacian_2d, _convection_diffusion_2d])
+def test_solver_with_dirichlet_rows_with_and_without_elimination(name, system):
+    K = _with_dirichlet_rows(system(16), np.arange(0, 256, 17))
+    r = np.random.default_rng(9).standard_normal(K.shape[0])
+    x = np.linalg.solve(K.toarray(), r)
+    for eliminate in (True, False):
+        y = get_linear_solver(name, eliminate=eliminate)(K, r)
+        assert _relative_residual(K, y, r) <= TOLERANCE[name]
+        assert np.allclose(y, x, rtol=0, atol=1e-6 * np.abs(x).max())
+
+
+# ------------------------------------------------------------------ mechanics tangents
+
+@pytest.mark.parametrize("fluid,symmetric", [("upper", True), ("lower", False)])
+def test_fbar_tangent_is_symmetric_after_elimination_only_when_variational(fluid, symmetric):
+    """The upper bound has an energy (F-bar keeps the tangent symmetric); the lower bound
+    (equalpr) has none: the automatic choice of Cholesky / CG must follow."""
+    s, u = _mechanics(fluid)
+    K, R = s.jacobian(u), s.residual(u)
+    assert not is_symmetric(K)                    # the Dirichlet rows
+    A, _ = eliminate_known_rows(K, -R)
+    assert is_symmetric(A) == symmetric
+
+
+@pytest.mark.parametrize("fluid", ["upper", "lower"])
+@pytest.mark.parametrize("name", available_linear_solvers())
+def test_every_solver_gives_the_newton_step_of_a_mechanics_tangent(name, fluid):
+    s, u = _mechanics(fluid)
+    K, R = s.jacobian(u), s.residual(u)
+    dx = np.linalg.solve(K.toarray(), -R)
+    options = {"coordinates": s.doflocs, "block_size": 3} if name == "amg" else {}
+    solve = get_linear_solver(name, **options)
+    y = solve(K, -R)
+    assert _relative_residual(K, y, -R) <= TOLERANCE[name]
+    assert np.allclose(y, dx, rtol=0, atol=1e-7 * np.abs(dx).max())
+    assert np.array_equal(y[s.dirichlet_dofs], dx[s.dirichlet_dofs]) or name == "amg"
+    if name == "amg":
+        assert solve.krylov == ("cg" if fluid == "upper" else "gmres")
+
+
+# ------------------------------------------------------------------ PARDISO and AMG state
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_matrix_type_follows_the_matrix():
+    solve = get_linear_solver("pardiso")
+    n = 12
+    K = _with_dirichlet_rows(_laplacian_2d(n), np.arange(n))
+    r = np.ones(K.shape[0])
+    assert _relative_residual(K, solve(K, r), r) <= 1e-12
+    assert solve.matrix_type == 2 and solve.inertia == (K.shape[0], 0)      # Cholesky
+    shifted = (K - 1.5 * sp.eye(K.shape[0])).tocsr()                        # indefinite
+    assert _relative_residual(shifted, solve(shifted, r), r) <= 1e-12
+    assert solve.matrix_type == -2 and solve.inertia[1] > 0                 # LDL^T
+    C = _convection_diffusion_2d(n)
+    assert _relative_residual(C, solve(C, r), r) <= 1e-12
+    assert solve.matrix_type == 11 and solve.inertia is None                # LU
+    solve.free()
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_reuses_the_analysis_only_for_an_unchanged_pattern():
+    """A second matrix with the same pattern gets its own factorization (no stale reuse)
+    on the kept analysis; a new pattern is analysed anew; with reuse off, every call."""
+    solve = get_linear_solver("pardiso")
+    K1 = _laplacian_2d(12)
+    K2 = (K1 + sp.eye(K1.shape[0], format="csr")).tocsr()
+    r = np.ones(K1.shape[0])
+    for K in (K1, K2, K1):
+        assert _relative_residual(K, solve(K, r), r) <= 1e-12
+    assert (solve.analyses, solve.factorizations) == (1, 3)
+    K3 = _laplacian_2d(13)
+    r3 = np.ones(K3.shape[0])
+    assert _relative_residual(K3, solve(K3, r3), r3) <= 1e-12
+    assert solve.analyses == 2
+    fresh = get_linear_solver("pardiso", reuse_analysis=False)
+    for K in (K1, K2):
+        assert _relative_residual(K, fresh(K, r), r) <= 1e-12
+    assert fresh.analyses == 2
+
+
+def test_amg_reuses_the_aggregation_for_an_unchanged_pattern():
+    n = 16
+    K = sp.kron(_laplacian_2d(n), sp.eye(2)).tocsr()
+    g = np.linspace(0.0, 1.0, n)
+    X = np.stack(np.meshgrid(g, g, indexing="ij")).reshape(2, -1)
+    r = np.random.default_rng(4).standard_normal(K.shape[0])
+    solve = get_linear_solver("amg", coordinates=X, block_size=2, reuse_hierarchy=True,
+                              max_coarse=20)
+    for scale in (1.0, 1.5):
+        Ks = (K * scale).tocsr()
+        assert _relative_residual(Ks, solve(Ks, r), r) <= 1e-10
+    assert solve.setups == 1 and solve.krylov == "cg"
