@@ -99,7 +99,9 @@ class ManufacturedCoupled:
 
     ``fields``: sympy expressions of X (and t) for rho0_c, rho0_c_ini, rho0_f_sat (as in
     ``_exact_fields``), rho0_f (the exact rho0^f(X, t)), and the numbers kappa_f (Pa),
-    D_f (s), k_f (1/s), rho0_f_ini (kg/m^3). ``symbols``: (X symbols, t).
+    D_f (s), k_f (1/s), rho0_f_ini (kg/m^3). ``symbols``: (X symbols, t). ``exprs``: the
+    sympy expressions u (list), rho0_f, p, M (the flux, list), div_M (its reference
+    divergence) and rho0_c, for problems built on this one (``mms.coupled_species``).
     """
 
     geometry: str
@@ -121,6 +123,7 @@ class ManufacturedCoupled:
     fields: dict
     symbols: tuple
     mechanics: ManufacturedMechanics
+    exprs: dict
 
 
 def _level_set(geometry: str, interface: str, X) -> sp.Expr:
@@ -157,7 +160,8 @@ def _callable(exprs, args, shape=(), compiled=None, rows=None):
 def manufactured_coupled(geometry: str, fluid: str = "upper", *,
                          kappa_f: float = KAPPA_F_MMS, D_f: float | None = None,
                          k_f: float = 0.0, time_dependent: bool = False,
-                         interface: str = "aligned") -> ManufacturedCoupled:
+                         interface: str = "aligned",
+                         growth_rate: float = 0.0) -> ManufacturedCoupled:
     """Build (and cache) the coupled manufactured problem.
 
     Parameters
@@ -171,6 +175,9 @@ def manufactured_coupled(geometry: str, fluid: str = "upper", *,
     time_dependent : g(t) = 1 + t/2, q(t) = 1 + 0.3 sin(2t) if True, else g = q = 1.
     interface : ``"aligned"`` (s = cos(pi z), switch on the mesh-face plane z = 1/2) or
         ``"cut"`` (s = cos(pi z) + 0.3 (x - 1), cuts elements), as in ``_exact_fields``.
+    growth_rate : 1/s; rho0^c(X, t) = rho0^c(X) (1 + growth_rate t), so that the collagen
+        grows during a transient (the mechanics and the lower bound's p then see the
+        growth through ``(isotropicgrowth)``); 0 (default): the static field.
 
     Returns
     -------
@@ -196,7 +203,8 @@ def manufactured_coupled(geometry: str, fluid: str = "upper", *,
     base = _exact_fields(geometry, True, interface)
     rho_sat = base["rho0_f_sat"]
     rho0_f = RHO_INI * J * (1 - sp.Rational(3, 100) * s * q)
-    fields = {"rho0_c": base["rho0_c"], "rho0_c_ini": base["rho0_c_ini"], "rho0_f": rho0_f,
+    rho0_c = base["rho0_c"] * (1 + sp.Float(growth_rate) * T) if growth_rate else base["rho0_c"]
+    fields = {"rho0_c": rho0_c, "rho0_c_ini": base["rho0_c_ini"], "rho0_f": rho0_f,
               "rho0_f_sat": rho_sat}
     axes = _axes_sym(geometry)
 
@@ -217,7 +225,8 @@ def manufactured_coupled(geometry: str, fluid: str = "upper", *,
     grad_p = [sp.diff(p, x) for x in X]
     M = flux_of(p)
     Pi = -kf * (rho0_f - rho_ini)
-    forcing = sp.diff(rho0_f, T) + _divergence(M, X, geometry) - Pi
+    div_M = _divergence(M, X, geometry)
+    forcing = sp.diff(rho0_f, T) + div_M - Pi
     grad_s = sp.Matrix([sp.diff(s, x) for x in X])
     n = grad_s / sp.sqrt(grad_s.dot(grad_s))
     jump = (sp.Matrix(flux_of(p_cav)) - sp.Matrix(flux_of(p_comp))).dot(n)
@@ -250,4 +259,5 @@ def manufactured_coupled(geometry: str, fluid: str = "upper", *,
         interface_source=_callable([jump], args),
         level_set=_callable([s], args),
         first_piola=with_t(mech.first_piola),
-        fields=all_fields, symbols=(tuple(X), T), mechanics=mech)
+        fields=all_fields, symbols=(tuple(X), T), mechanics=mech,
+        exprs={"u": u, "rho0_f": rho0_f, "p": p, "M": M, "div_M": div_M, "rho0_c": rho0_c})

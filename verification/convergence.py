@@ -164,16 +164,25 @@ class StudyResult:
             self.observed_order, self.passed = {}, False
             return
         x = self.sizes()
-        ok = True
         self.observed_order = {}
-        for norm, p_exp in self.expected_order.items():
+        for norm in self.expected_order:
             e = np.array([lv.errors[norm] for lv in self.levels])
-            p = fitted_order(x, e)
-            self.observed_order[norm] = p
+            self.observed_order[norm] = fitted_order(x, e)
+        self.passed = not self.failing_norms()
+
+    def failing_norms(self) -> set[str]:
+        """The asserted norms whose fitted order is outside its tolerance or whose finest
+        error is above its cap (all of them with fewer than two levels)."""
+        if len(self.levels) < 2 or not self.observed_order:
+            return set(self.expected_order)
+        out = set()
+        for norm, p_exp in self.expected_order.items():
             tol = self.tolerance.get(norm, 0.2)
             cap = self.finest_cap.get(norm, math.inf)
-            ok &= abs(p - p_exp) <= tol and self.finest_error(norm) <= cap
-        self.passed = bool(ok)
+            if not (abs(self.observed_order[norm] - p_exp) <= tol
+                    and self.finest_error(norm) <= cap):
+                out.add(norm)
+        return out
 
     def rates(self, norm: str) -> np.ndarray:
         """Per-pair observed orders of ``norm``."""
@@ -299,6 +308,7 @@ STUDY_MODULES = (
     "verification.fluid_studies",
     "verification.mechanics_studies",
     "verification.coupled_studies",
+    "verification.coupled_species_studies",
 )
 
 

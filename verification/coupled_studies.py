@@ -89,6 +89,7 @@ import inspect
 import time
 
 import numpy as np
+import sympy as sp
 import skfem
 
 from mms.coupled import manufactured_coupled
@@ -163,11 +164,13 @@ def case_for(geometry: str, fluid: str, *, time_dependent: bool = False):
     return manufactured_coupled(geometry, fluid, k_f=K_F, time_dependent=time_dependent)
 
 
-def interface_supply(basis, case, *, intorder: int = 7):
+def interface_supply(basis, case, *, intorder: int = 7, factor=None):
     """t -> int_Gamma f_Gamma w dA (kg/s; dA times R axisymmetric), Gamma the facets z = 1/2.
 
     f_Gamma = [[M^f . n]] (``mms.coupled``): the distributional part of DIV M^f where p of
-    ``(cavitation)`` has its kink. One assembly per time (cached)."""
+    ``(cavitation)`` has its kink; times ``factor(X, t)`` if given (the solute's advective
+    flux (J rho^s / rho0^f) M^f jumps by that factor times the fluid's jump). One assembly
+    per time (cached)."""
     mesh = basis.mesh
     zi = mesh.p.shape[0] - 1
     facets = mesh.facets_satisfying(lambda x: np.isclose(x[zi], 0.5))
@@ -180,21 +183,26 @@ def interface_supply(basis, case, *, intorder: int = 7):
     def at(t: float) -> np.ndarray:
         @skfem.LinearForm
         def source(w, d):
-            return case.interface_source(d.x, t) * w * (d.x[0] if axi else 1.0)
+            f = case.interface_source(d.x, t) * (1.0 if factor is None else factor(d.x, t))
+            return f * w * (d.x[0] if axi else 1.0)
         return source.assemble(fb)
 
     return lambda t: at(float(t))
 
 
-def build(case, n: int, *, order: int = 1, D_f=None, supply: bool = True) -> CoupledProblem:
+def build(case, n: int, *, order: int = 1, D_f=None, supply: bool = True,
+          constraints=(), **options) -> CoupledProblem:
     """The coupled problem of ``case`` on the n-mesh (exact fields on the whole boundary).
 
     ``D_f``: the mobility passed to the problem (default the case's; negative controls pass
-    a wrong one). ``supply``: the interface source (upper bound)."""
+    a wrong one). ``supply``: the interface source (upper bound). ``constraints`` and
+    ``options`` (e.g. ``solute=``, ``collagen=``): added to the problem's (the species
+    studies). Given fields that depend on t (a growing collagen) take their t = 0 value
+    (then ``rho0_c`` is an unknown and only its initial value is needed)."""
     mesh = mesh_for(case.geometry, n)
-    X = case.symbols[0]
+    X, T = case.symbols
     dim = len(X)
-    fields = {k: _numeric_field(case.fields[k], X)
+    fields = {k: _numeric_field(sp.sympify(case.fields[k]).subs(T, 0), X)
               for k in ("rho0_c", "rho0_c_ini", "rho0_f_sat")}
     model = TissueModel(WLCCollagen(), fluid=case.fluid, kappa_f=float(case.fields["kappa_f"]))
     lo, hi = mesh.p.min(axis=1), mesh.p.max(axis=1)
@@ -206,6 +214,7 @@ def build(case, n: int, *, order: int = 1, D_f=None, supply: bool = True) -> Cou
             for c in range(dim)]
     cons += [Constraint("rho0_f", boundary, lambda Xv, t: case.rho0_f(Xv, t)),
              Constraint("p", boundary, lambda Xv, t: case.pressure(Xv, t))]
+    cons += [c if not callable(c) else c(boundary) for c in constraints]
     k_f, rho_ini = float(case.fields["k_f"]), float(case.fields["rho0_f_ini"])
 
     def sink(rho, Xq, t):                      # Pi^f and dPi^f/drho0^f
@@ -216,7 +225,7 @@ def build(case, n: int, *, order: int = 1, D_f=None, supply: bool = True) -> Cou
                         fields=fields, constraints=cons,
                         body_force=lambda Xq, t: case.body_force(Xq, t),
                         fluid_forcing=lambda Xq, t: case.fluid_forcing(Xq, t),
-                        fluid_source=sink, formulation=FORMULATION[order])
+                        fluid_source=sink, formulation=FORMULATION[order], **options)
     if supply and case.fluid == "upper":
         pb.fluid_supply = interface_supply(pb.asm.basis, case)
     return pb

@@ -74,6 +74,10 @@ from reference.fem.newton import NewtonError, newton
 
 SOLVERS = ("staggered", "monolithic", "accelerated")
 EPS = np.finfo(float).eps
+FLOOR_FACTOR = 10.0
+"""The round-off floor is FLOOR_FACTOR eps || |K| |x| ||: measured noise is 0.2-0.6 of
+eps || |K| |x| || on the 6 x 24 constriction but exceeds it on 12 x 48 (the u block stalls
+at 3.4 of it: the safeguarded Newton then rejects every step), so one decade of margin."""
 
 
 def transport_names(problem) -> tuple[str, ...]:
@@ -175,7 +179,7 @@ class BlockTest(CoupledNorm):
 
 def round_off_floor(problem, x: np.ndarray, ctx: StepContext, norm: CoupledNorm,
                     K=None) -> dict[str, float]:
-    """Per block, eps || (|K| |x|)_b || / S_b: the round-off floor of block b at x.
+    """Per block, FLOOR_FACTOR eps || (|K| |x|)_b || / S_b: the round-off floor of block b.
 
     Why: x is held in double precision, so every unknown is known only to eps |x_j|; to
     first order the residual cannot be resolved below sum_j |K_ij| eps |x_j| (|K| |x|, the
@@ -191,7 +195,8 @@ def round_off_floor(problem, x: np.ndarray, ctx: StepContext, norm: CoupledNorm,
         K = problem.jacobian(x, ctx)
     v = abs(K) @ np.abs(x)
     parts = problem.layout.split(v)
-    return {b: float(EPS * np.linalg.norm(parts[b]) / norm.scales[b]) for b in problem.names}
+    return {b: float(FLOOR_FACTOR * EPS * np.linalg.norm(parts[b]) / norm.scales[b])
+            for b in problem.names}
 
 
 @dataclass

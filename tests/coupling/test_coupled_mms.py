@@ -52,12 +52,7 @@ class MobilityWithoutJ(float):
 def failing_norms(result) -> set[str]:
     """The asserted norms whose order is outside its tolerance or whose finest error is
     above its cap."""
-    out = set()
-    for k, p in result.expected_order.items():
-        if (abs(result.observed_order[k] - p) > result.tolerance[k]
-                or result.finest_error(k) > result.finest_cap[k]):
-            out.add(k)
-    return out
+    return result.failing_norms()
 
 
 def space(fluid, **kw):

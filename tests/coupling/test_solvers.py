@@ -174,8 +174,11 @@ def test_drained_split_diverges():
     pb, x0, ctx = _state("upper")
     r = solve_step("staggered", pb, x0.copy(), ctx, frozen="current", max_passes=4)
     assert not r.converged
-    # the mechanics residual at the start of pass 2 is far above the step's start
-    assert len(r.pass_start) >= 2 and r.pass_start[-1] > 1e3 * r.pass_start[0], r.pass_start
+    # the mechanics residual at the start of pass 2 is far above the step's start, or the
+    # frozen-stress mechanics of a pass itself diverges (both seen, depending on the floor)
+    grew = len(r.pass_start) >= 2 and r.pass_start[-1] > 1e3 * r.pass_start[0]
+    diverged = any("no convergence" in n for n in r.notes)
+    assert grew or diverged, (r.pass_start, r.notes)
 
 
 def test_monolithic_safeguard_breaks_the_cavitation_two_cycle():

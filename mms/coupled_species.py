@@ -1,0 +1,141 @@
+"""Manufactured solute and collagen on top of a manufactured mechanics-fluid solution.
+
+The solute and collagen balances of ``reference.coupling.species`` (reference
+configuration Omega_0, X = (R, Z) with the measure R dR dZ when axisymmetric):
+
+- solute, current concentration rho^s: d(J rho^s)/dt = Pi^s - DIV M^s + f_s with
+  M^s = -J D C^-1 GRAD rho^s + (J rho^s / rho0^f) M^f (``(massbalance1)`` pulled back from
+  ``(massbalcurrsol)``, register R40's constant current-configuration D-bar);
+- collagen: d rho0^c/dt = Pi^c + f_c;
+- Michaelis-Menten ``(enzymekineticseq)`` (reading R7): Pi^s = J pi^s(rho^s), Pi^c = -Pi^s,
+  pi^s from the twin :func:`mms.sources.michaelis_menten`.
+
+Given the exact u, rho0^f, M^f (and DIV M^f, to reuse a divergence already computed) of the
+mechanics-fluid solution, :func:`species_forcing` returns f_s and f_c for chosen exact
+rho^s(X, t), rho0^c(X, t); every derivative by ``sympy.diff``. Where M^f jumps across an
+interface (the upper bound's cavitation front), the advective solute flux jumps by
+(J rho^s / rho0^f) [[M^f . n]]: the weak form then needs the interface source
+(J rho^s / rho0^f) f_Gamma, f_Gamma the fluid's (``mms.coupled``); ``advective_factor`` is
+that factor.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import sympy as sp
+
+import mms.sources as msrc
+from mms.coupled import ManufacturedCoupled, _callable, manufactured_coupled
+from mms.mechanics import deformation_gradient
+
+D_S_MMS = 0.04          # m^2/s: DIV(J D C^-1 GRAD rho^s) ~ D pi^2 0.25 ~ 0.1 kg/m^3/s, the
+                        # size of the storage d(J rho^s)/dt ~ 0.1 and of Pi^s ~ 0.1
+MM_MMS = {"rho_cell": 1.0, "k_max": 0.2, "rho_s_m": 0.5}   # Pi^s ~ 0.2 rho/(0.5 + rho) ~ 0.1
+GROWTH_MMS = 0.1        # 1/s: rho0^c grows 5 % by t = 0.5 s
+
+
+def _divergence(M, X, geometry: str) -> sp.Expr:
+    if geometry == "axisymmetric":
+        R, Z = X
+        return sp.diff(R * M[0], R) / R + sp.diff(M[1], Z)
+    return sum(sp.diff(M[i], X[i]) for i in range(len(X)))
+
+
+def species_forcing(*, geometry: str, X, T, u, rho0_f, M_f, div_M_f=None, rho_s, rho0_c,
+                    D_s, rho_cell, k_max, rho_s_m) -> dict:
+    """Forcings of the solute and collagen balances for the exact fields given.
+
+    Parameters: ``X`` the coordinate symbols, ``T`` time; ``u`` (list, dim) the exact
+    displacement; ``rho0_f`` the exact reference fluid concentration; ``M_f`` (list, dim)
+    the exact fluid flux (reference, meridian components when axisymmetric); ``div_M_f``
+    its reference divergence (computed here when None); ``rho_s``, ``rho0_c`` the exact
+    solute (current) and collagen (reference) concentrations; D_s (m^2/s) and the
+    Michaelis-Menten constants.
+
+    Returns a dict of sympy expressions: ``J``, ``flux_s`` (M^s, list), ``Pi_s``, ``f_s``,
+    ``f_c``, ``advective_factor`` (J rho^s / rho0^f).
+    """
+    dim = len(X)
+    F = deformation_gradient(u, X, geometry)
+    J = F.det()
+    Ci = (F.T * F).adjugate() / (J * J)      # C^-1 = adj(C) / det C (sympy's inv: minutes)
+    g = [sp.diff(rho_s, x) for x in X]
+    Md = [-J * D_s * sum(Ci[i, j] * g[j] for j in range(dim)) for i in range(dim)]
+    a = J * rho_s / rho0_f
+    flux = [Md[i] + a * M_f[i] for i in range(dim)]
+    if div_M_f is None:
+        div_M_f = _divergence(M_f, X, geometry)
+    # DIV(a M^f) = GRAD a . M^f + a DIV M^f: DIV M^f is reused, not differentiated again
+    div_adv = sum(sp.diff(a, X[i]) * M_f[i] for i in range(dim)) + a * div_M_f
+    div_flux = _divergence(Md, X, geometry) + div_adv
+    pi_s = msrc.michaelis_menten(rho_s=rho_s, rho_cell=rho_cell, k_max=k_max,
+                                 rho_s_m=rho_s_m)["s"]
+    Pi_s = J * pi_s
+    f_s = sp.diff(J * rho_s, T) + div_flux - Pi_s
+    f_c = sp.diff(rho0_c, T) + Pi_s                 # Pi^c = -Pi^s
+    return {"J": J, "flux_s": flux, "Pi_s": Pi_s, "f_s": f_s, "f_c": f_c,
+            "advective_factor": a}
+
+
+def exact_solute(X, T, geometry: str) -> sp.Expr:
+    """rho^s = 0.5 + 0.25 (1 + t/2) cos(pi (R - 1/2)) cos(pi Z) (axisymmetric; 3D with an
+    extra cos(pi (y - 1/2))): in [0.19, 0.81] kg/m^3 up to t = 0.5 s, smooth, time
+    dependent, not zero on the boundary."""
+    shape = sp.cos(sp.pi * (X[0] - sp.Rational(1, 2))) * sp.cos(sp.pi * X[-1])
+    if geometry == "3d":
+        shape = shape * sp.cos(sp.pi * (X[1] - sp.Rational(1, 2)))
+    return sp.Rational(1, 2) + sp.Rational(1, 4) * (1 + T / 2) * shape
+
+
+@dataclass(frozen=True)
+class ManufacturedSpecies:
+    """The coupled case (``base``) with the solute and collagen added; numpy callables of
+    (X, t): ``rho_s``, ``grad_rho_s`` (dim, ...), ``rho0_c``, ``grad_rho0_c`` (dim, ...),
+    ``solute_forcing`` f_s and ``collagen_forcing`` f_c (kg/m^3/s), ``advective_factor``
+    J rho^s / rho0^f (multiplies the fluid's interface source into the solute's);
+    ``params``: D_s and the Michaelis-Menten constants."""
+
+    base: ManufacturedCoupled
+    rho_s: Callable
+    grad_rho_s: Callable
+    rho0_c: Callable
+    grad_rho0_c: Callable
+    solute_forcing: Callable
+    collagen_forcing: Callable
+    advective_factor: Callable
+    params: dict
+
+
+@functools.lru_cache(maxsize=8)
+def manufactured_species(geometry: str, fluid: str = "upper", *, D_s: float = D_S_MMS,
+                         growth_rate: float = GROWTH_MMS, k_f: float = 0.0,
+                         rho_cell: float = MM_MMS["rho_cell"], k_max: float = MM_MMS["k_max"],
+                         rho_s_m: float = MM_MMS["rho_s_m"]) -> ManufacturedSpecies:
+    """All five fields manufactured together: the time-dependent coupled case of
+    :func:`mms.coupled.manufactured_coupled` (with the collagen growing at ``growth_rate``,
+    which the mechanics sees) plus rho^s of :func:`exact_solute`, converted into collagen
+    by Michaelis-Menten (module docstring)."""
+    base = manufactured_coupled(geometry, fluid, k_f=k_f, time_dependent=True,
+                                growth_rate=growth_rate)
+    X, T = base.symbols
+    e = base.exprs
+    rs = exact_solute(X, T, geometry)
+    out = species_forcing(geometry=geometry, X=X, T=T, u=e["u"], rho0_f=e["rho0_f"],
+                          M_f=e["M"], div_M_f=e["div_M"], rho_s=rs, rho0_c=e["rho0_c"],
+                          D_s=sp.Float(D_s), rho_cell=sp.Float(rho_cell),
+                          k_max=sp.Float(k_max), rho_s_m=sp.Float(rho_s_m))
+    args = list(X) + [T]
+    dim = len(X)
+    return ManufacturedSpecies(
+        base=base, rho_s=_callable([rs], args),
+        grad_rho_s=_callable([sp.diff(rs, x) for x in X], args, (dim,)),
+        rho0_c=_callable([e["rho0_c"]], args),
+        grad_rho0_c=_callable([sp.diff(e["rho0_c"], x) for x in X], args, (dim,)),
+        solute_forcing=_callable([out["f_s"]], args),
+        collagen_forcing=_callable([out["f_c"]], args),
+        advective_factor=_callable([out["advective_factor"]], args),
+        params={"D_s": D_s, "rho_cell": rho_cell, "k_max": k_max, "rho_s_m": rho_s_m,
+                "growth_rate": growth_rate})

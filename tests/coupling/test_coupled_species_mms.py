@@ -1,0 +1,83 @@
+"""The five-field coupled study ``coupled-axi-q1-upper-species`` (quick form) and its
+negative controls: a coupling term of the solute or the collagen dropped or a rate scaled
+makes it fail (mutations without editing files: monkeypatch or a parameter).
+
+- growth not fed to the mechanics (the momentum balance sees the initial collagen, not the
+  unknown): ``CoupledProblem.quadrature_fields`` ignores the collagen at the points;
+- the solute's advection by the fluid flux dropped (GRAD p replaced by 0 in the solute
+  balance only);
+- J dropped from the solute storage (d rho^s/dt instead of d(J rho^s)/dt);
+- the Michaelis-Menten rate 10 % high in the finite-element problem only.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from reference.coupling.problem import CoupledProblem
+from verification import coupled_species_studies as css
+from verification.convergence import load_studies
+
+NAME = "coupled-axi-q1-upper-species"
+
+
+def failing_norms(result) -> set[str]:
+    return result.failing_norms()
+
+
+@pytest.fixture(scope="module")
+def result():
+    return css.run_species_study(NAME, True)
+
+
+def test_species_study_is_registered():
+    assert NAME in load_studies()
+
+
+def test_species_study_quick_passes(result):
+    assert not failing_norms(result), {k: (result.observed_order[k], result.finest_error(k),
+                                           result.finest_cap[k]) for k in result.expected_order}
+    assert len(result.levels) >= 3
+
+
+def _run(**kw):
+    return css.run_species_study(NAME, True, **kw)
+
+
+def test_control_growth_not_fed_to_the_mechanics(monkeypatch):
+    original = CoupledProblem.quadrature_fields
+    monkeypatch.setattr(CoupledProblem, "quadrature_fields",
+                        lambda self, rho_q, sl=slice(None), c_q=None: original(self, rho_q, sl))
+    bad = failing_norms(_run())
+    assert {"u_L2", "u_H1"} & bad, bad
+
+
+def test_control_solute_advection_dropped(monkeypatch):
+    original = CoupledProblem._solute_terms
+
+    def no_advection(self, *args):
+        args = list(args)
+        args[18] = np.zeros_like(args[18])           # gp: GRAD p in the solute balance
+        return original(self, *args)
+    monkeypatch.setattr(CoupledProblem, "_solute_terms", no_advection)
+    bad = failing_norms(_run())
+    assert {"s_L2", "s_H1"} & bad, bad
+
+
+def test_control_solute_storage_without_J(monkeypatch):
+    original = CoupledProblem._solute_terms
+
+    def no_J(self, *args):
+        args = list(args)
+        rate = args[-1]
+        args[-1] = lambda name, q, weight=None: rate(name, q)
+        return original(self, *args)
+    monkeypatch.setattr(CoupledProblem, "_solute_terms", no_J)
+    bad = failing_norms(_run())
+    assert {"s_L2", "s_H1", "c_L2"} & bad, bad
+
+
+def test_control_michaelis_menten_rate_10_percent():
+    bad = failing_norms(_run(k_max_factor=1.1))
+    assert {"s_L2", "c_L2"} & bad, bad
