@@ -212,7 +212,7 @@ def bench_large(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 3,
     solvers (``residual_scales``, ``round_off_floor`` from the Jacobian)."""
     from reference.coupling.solvers import CoupledNorm, round_off_floor
     from reference.fem.linsolve import get_linear_solver, pardiso_available
-    from reference.fem.mechanics_solver import MechanicsSolver
+    from reference.mechanics.solver import MechanicsSolver
     from reference.fem.meshes import cylinder_mesh
     from verification.bench_mechanics import _problem, _state
 

@@ -67,7 +67,7 @@ def _median(fn, repeats: int) -> tuple[float, object]:
 
 
 def _problem(mesh, geometry: str, order: int):
-    from reference.fem.mechanics_solver import Dirichlet, MechanicsProblem
+    from reference.mechanics.solver import Dirichlet, MechanicsProblem
     from reference.mechanics import TissueModel, WLCCollagen
 
     axial = 1 if geometry == "axisymmetric" else 2
@@ -131,7 +131,7 @@ def _vector_laplacian_time(mesh, order: int, intorder: int, repeats: int) -> flo
 def bench_mesh(name: str, mesh, geometry: str, order: int, *, repeats: int,
                solvers: tuple[str, ...]) -> dict:
     """Time residual, Jacobian, Laplacian and linear solves on one mesh."""
-    from reference.fem.mechanics_solver import MechanicsSolver
+    from reference.mechanics.solver import MechanicsSolver
 
     t0 = time.perf_counter()
     solver = MechanicsSolver(_problem(mesh, geometry, order))
@@ -215,7 +215,7 @@ def _configured_solvers(X: np.ndarray, names=None) -> dict:
 
 
 def _newton_problem(n_radial: int, n_axial: int):
-    from reference.fem.mechanics_solver import MechanicsSolver
+    from reference.mechanics.solver import MechanicsSolver
     from reference.fem.meshes import cylinder_mesh
 
     mesh = cylinder_mesh(n_radial=n_radial, n_axial=n_axial)

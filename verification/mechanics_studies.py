@@ -34,7 +34,7 @@ import sympy as sp
 import mms.collagen as mcol
 import mms.fluid as mflu
 from mms.mechanics import lower_bound_first_piola, manufactured_mechanics
-from reference.fem.mechanics_solver import Dirichlet, MechanicsProblem, MechanicsSolver, Traction
+from reference.mechanics.solver import Dirichlet, MechanicsProblem, MechanicsSolver, Traction
 from reference.fem.spaces import box_mesh, element_for, rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
 from verification.convergence import Level, StudyResult, register_study

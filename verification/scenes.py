@@ -4,7 +4,7 @@
 (uniform rho0^c 500 -> 600 kg/m^3, the range of section ``swelling``), for the collagen
 alone and the upper and lower fluid bounds, up to near the chain's locking (r/L = 0.99).
 The curve is the semi-analytic one of :mod:`verification.uniaxial` (root finding on the
-pointwise laws only); the finite-element solver of ``reference.fem.mechanics_solver`` is
+pointwise laws only); the finite-element solver of ``reference.mechanics.solver`` is
 held against it at points along the curve, on the axisymmetric rectangle and on the 3D
 O-grid cylinder, with the same boundary conditions as a test machine with frictionless
 grips:
@@ -77,7 +77,7 @@ def uniaxial_mesh(geometry: str, *, fine: bool = False):
 
 
 def _grip_conditions(geometry: str, stretch: float, length: float, radius: float):
-    from reference.fem.mechanics_solver import Dirichlet
+    from reference.mechanics.solver import Dirichlet
 
     top = (stretch - 1.0) * length
     if geometry == "axisymmetric":
@@ -112,7 +112,7 @@ def fe_uniaxial(case: UniaxialCase, stretches, *, geometry: str = "axisymmetric"
     ``lateral`` (1 + u_r(R)/R), ``J_min``/``J_max`` over quadrature points, ``newton``
     (iterations), ``residuals`` (Newton history), ``wall_s``.
     """
-    from reference.fem.mechanics_solver import MechanicsProblem, MechanicsSolver
+    from reference.mechanics.solver import MechanicsProblem, MechanicsSolver
     from reference.fem.newton import NewtonError, newton
 
     mesh = uniaxial_mesh(geometry) if mesh is None else mesh

@@ -71,7 +71,7 @@ from reference.coupling.species import (SPECIES_BLOCK, VARIABLE_BLOCK, Solute,
 from reference.coupling.state import BlockLayout
 from reference.fem.assembly import SparsityPattern
 from reference.fem.field import DirichletRows, StepContext
-from reference.fem.mechanics_assembly import MechanicsAssembler
+from reference.mechanics.assembly import MechanicsAssembler
 from reference.fem.timeint import weights
 from reference.mechanics.fbar import FORMULATIONS, element_stress_and_tangent
 from reference.mechanics.kinematics import unit_cell_axes

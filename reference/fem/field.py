@@ -19,7 +19,7 @@ Dirichlet rows (one rule for every block): a constrained dof d of block b carrie
 with k_b the mean |diagonal| of the block's own Jacobian at the initial state, so that
 every row of a block has the units and the size of the block's other rows and a monolithic
 matrix stays well conditioned (the mechanics block's k_b is its stiffness scale, as in
-``reference.fem.mechanics_solver``). :func:`apply_dirichlet_rows` applies it to an
+``reference.mechanics.solver``). :func:`apply_dirichlet_rows` applies it to an
 assembled CSR matrix through precomputed positions (no change of the sparsity pattern).
 """
 

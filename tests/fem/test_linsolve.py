@@ -54,7 +54,7 @@ def _with_dirichlet_rows(K: sp.csr_matrix, rows: np.ndarray, k_D: float = 3.0) -
 
 def _mechanics(fluid: str = "upper", n: int = 2):
     """A small 3D F-bar mechanics solver (box, Dirichlet on three faces) and a state."""
-    from reference.fem.mechanics_solver import Dirichlet, MechanicsProblem, MechanicsSolver
+    from reference.mechanics.solver import Dirichlet, MechanicsProblem, MechanicsSolver
     from reference.fem.spaces import box_mesh
     from reference.mechanics import TissueModel, WLCCollagen
 
@@ -130,7 +130,7 @@ def test_unknown_name_raises_value_error_naming_the_choices():
 
 
 def test_default_is_superlu_and_the_old_alias_still_imports():
-    from reference.fem.mechanics_solver import sparse_lu_solve
+    from reference.mechanics.solver import sparse_lu_solve
 
     assert DEFAULT_LINEAR_SOLVER == "superlu"
     K = _convection_diffusion_2d(10)

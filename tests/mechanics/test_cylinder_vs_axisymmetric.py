@@ -20,7 +20,7 @@ import math
 import numpy as np
 import pytest
 
-from reference.fem.mechanics_solver import Dirichlet, MechanicsProblem, MechanicsSolver
+from reference.mechanics.solver import Dirichlet, MechanicsProblem, MechanicsSolver
 from reference.fem.meshes import axisymmetric_mesh, cylinder_mesh
 from reference.mechanics import TissueModel, WLCCollagen
 from reference.parameters import GEOMETRY

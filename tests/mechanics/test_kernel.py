@@ -9,12 +9,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from reference.fem.mechanics_assembly import (
+from reference.mechanics.assembly import (
     MechanicsAssembler,
     reference_residual,
     reference_tangent,
 )
-from reference.fem.mechanics_solver import MechanicsProblem, MechanicsSolver
+from reference.mechanics.solver import MechanicsProblem, MechanicsSolver
 from reference.fem.spaces import box_mesh, rectangle_mesh
 from reference.mechanics import QuadratureFields, TissueModel, WLCCollagen
 from reference.mechanics.fbar import ElementTangent, element_stress_and_tangent, projection_operator

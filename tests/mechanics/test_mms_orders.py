@@ -8,7 +8,7 @@ import sympy as sp
 
 from mms.mechanics import lower_bound_first_piola as lower_bound_sym
 from mms.mechanics import manufactured_mechanics
-from reference.fem.mechanics_assembly import MechanicsAssembler
+from reference.mechanics.assembly import MechanicsAssembler
 from reference.mechanics import TissueModel, WLCCollagen
 from reference.mechanics.tissue import lower_bound_first_piola
 from verification import mechanics_studies as ms

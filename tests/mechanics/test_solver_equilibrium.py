@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from reference.fem.mechanics_solver import MechanicsProblem, MechanicsSolver
+from reference.mechanics.solver import MechanicsProblem, MechanicsSolver
 from verification.scenes import _fe_model, _fields, _grip_conditions, uniaxial_mesh
 from verification.uniaxial import UniaxialCase
 

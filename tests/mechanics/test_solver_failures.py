@@ -8,7 +8,7 @@ import meshio
 import numpy as np
 import pytest
 
-from reference.fem.mechanics_solver import (
+from reference.mechanics.solver import (
     Dirichlet,
     MechanicsProblem,
     MechanicsSolveError,

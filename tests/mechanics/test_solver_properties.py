@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import reference.fem.mechanics_solver as msolver
-from reference.fem.mechanics_assembly import MechanicsAssembler
-from reference.fem.mechanics_solver import (
+import reference.mechanics.solver as msolver
+from reference.mechanics.assembly import MechanicsAssembler
+from reference.mechanics.solver import (
     Dirichlet,
     MechanicsProblem,
     MechanicsSolveError,

@@ -51,7 +51,7 @@ def test_q2_and_cartesian_axes_give_the_same_homogeneous_answer():
 def test_comparison_rejects_a_confined_specimen(monkeypatch):
     # negative control: the FE specimen with its lateral surface held (u_r = 0 on r = R)
     # carries a different axial stress; the same acceptance check must reject it
-    import reference.fem.mechanics_solver as ms
+    import reference.mechanics.solver as ms
     from verification import scenes
 
     original = scenes._grip_conditions

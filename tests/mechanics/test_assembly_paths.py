@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from reference.collagen import WormLikeChainNetwork, _inverse_symmetric, _swap_outer
-from reference.fem.mechanics_solver import MechanicsProblem, MechanicsSolver
+from reference.mechanics.solver import MechanicsProblem, MechanicsSolver
 from reference.fem.spaces import box_mesh, rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
 from reference.mechanics.fbar import _inverse_transpose_and_det, _transposed_outer

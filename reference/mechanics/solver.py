@@ -32,7 +32,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from reference.fem.linsolve import DEFAULT_LINEAR_SOLVER, get_linear_solver
-from reference.fem.mechanics_assembly import MechanicsAssembler
+from reference.mechanics.assembly import MechanicsAssembler
 from reference.fem.newton import NewtonError, NewtonResult, newton
 from reference.mechanics.fbar import FORMULATIONS, element_stress_and_tangent
 from reference.mechanics.kinematics import fbar as fbar_of
