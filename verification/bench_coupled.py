@@ -181,24 +181,27 @@ def run_case(fluid: str, *, n_r: int, n_z: int, cavitation: bool, repeat: int,
     return out, pb
 
 
-def mesh_study(levels=(3, 6, 12), D_factors=(1.0, 10.0, 100.0, 1000.0)) -> list[dict]:
+def mesh_study(levels=(3, 6, 12, 24), D_factors=(1.0, 10.0, 100.0, 1000.0)) -> list[dict]:
     """The spectral radius of the paper's (undrained) split on the strong step against the
-    radial mesh (n_z = 4 n_r) and against D^f (6 x 24)."""
+    radial mesh (n_z = 4 n_r) and against D^f (6 x 24). The converged state the map is
+    linearised at comes from the monolithic solver, else the accelerated one; a step
+    neither converges is recorded as such."""
+    cases = [(n_r, 1.0) for n_r in levels] + [(6, f) for f in D_factors[1:]]
     rows = []
-    for n_r in levels:
-        pb, x, ctx = constriction_state("upper", n_r=n_r, n_z=4 * n_r, cavitation=False)
-        xs = solve_step("monolithic", pb, x.copy(), ctx).x
-        rows.append({"n_r": n_r, "n_z": 4 * n_r, "D_f": pb.D_f,
-                     "radius": pass_map_radius(pb, xs, ctx)})
-        print(f"  n_r = {n_r:3d}, n_z = {4 * n_r:3d}, D_f = {pb.D_f:.3g} s: "
-              f"radius {rows[-1]['radius']:.4f}", flush=True)
-    for f in D_factors[1:]:
-        pb, x, ctx = constriction_state("upper", n_r=6, n_z=24, cavitation=False,
+    for n_r, f in cases:
+        pb, x, ctx = constriction_state("upper", n_r=n_r, n_z=4 * n_r, cavitation=False,
                                         D_f=1e-14 * f)
-        xs = solve_step("monolithic", pb, x.copy(), ctx).x
-        rows.append({"n_r": 6, "n_z": 24, "D_f": pb.D_f, "radius": pass_map_radius(pb, xs, ctx)})
-        print(f"  n_r =   6, n_z =  24, D_f = {pb.D_f:.3g} s: radius {rows[-1]['radius']:.4f}",
-              flush=True)
+        row = {"n_r": n_r, "n_z": 4 * n_r, "D_f": pb.D_f, "radius": None, "state_from": None}
+        for solver in ("monolithic", "accelerated"):
+            rec = solve_step(solver, pb, x.copy(), ctx)
+            if rec.converged:
+                row["state_from"] = solver
+                row["radius"] = pass_map_radius(pb, rec.x, ctx)
+                break
+        rows.append(row)
+        r = "no converged state" if row["radius"] is None else f"{row['radius']:.4f}"
+        print(f"  n_r = {n_r:3d}, n_z = {4 * n_r:3d}, D_f = {pb.D_f:.3g} s: radius {r}"
+              f" (state: {row['state_from']})", flush=True)
     return rows
 
 
