@@ -651,14 +651,16 @@ class CoupledProblem:
             out[b] = R
         return out
 
-    def residual_scales(self, x: np.ndarray, ctx: StepContext) -> dict[str, float]:
+    def residual_scales(self, x: np.ndarray, ctx: StepContext, K=None) -> dict[str, float]:
         """A force scale per block at state ``x``: the sum of the norms of the terms whose
         difference is the residual (u: int S : B, body force and loads; rho0_f: storage,
         sources and flux terms; p: int p w and int p^ w) over the free rows, plus
         k_b (|x_d| + |g_d|) over the Dirichlet rows. The coupled solvers measure each
         block's residual relative to it. Floor: || K_bb c_b 1 || over the free rows, the
         residual of a change of the unknown by its resolution c_b (:attr:`resolution`),
-        so that a block at rest (p = 0 before any load) is not measured against zero."""
+        so that a block at rest (p = 0 before any load) is not measured against zero.
+        ``K``: the full Jacobian at x if already assembled (its diagonal blocks are the
+        ones the floors need; otherwise each is assembled)."""
         out = {}
         for b in self.names:
             terms = {t: [] for t in range(3)}
@@ -687,8 +689,12 @@ class CoupledProblem:
                 total += self.bath_scale(ctx) * (
                     np.linalg.norm(self.layout.split(x)["p"][self.bath])
                     + np.linalg.norm(self.bath_values(ctx.t)))
-            K = self.jacobian(x, ctx, (b,), (b,))
-            floor = float(np.linalg.norm((K @ np.full(K.shape[1], self.resolution[b]))[free]))
+            if K is None:
+                Kb = self.jacobian(x, ctx, (b,), (b,))
+            else:
+                i = self.layout.indices((b,))
+                Kb = K[i][:, i]
+            floor = float(np.linalg.norm((Kb @ np.full(Kb.shape[1], self.resolution[b]))[free]))
             out[b] = max(total, floor, np.finfo(float).tiny)
         return out
 
@@ -830,19 +836,37 @@ class CoupledProblem:
         R_p^fs = int (p - p^_k - L (rho0^f - rho_k)) w, L = -beta K^c theta / rho_k, with
         p^_k, rho_k at the quadrature points of ``x`` and K^c = (1/9) 1 : A^c : 1 the
         solid's drained bulk modulus (collagen tangent at Fbar)."""
-        a = self.asm
-        parts = self.layout.split(x)
         ph, L, rk = [], [], []
-        for sl in a.chunks():
-            rho_q = np.einsum("eqa,ea->eq", a.N[sl], parts["rho0_f"][self.sdofs[sl]])
-            _, _, theta, _, Fb = self._kinematics(parts["u"], sl)
-            f = self.quadrature_fields(rho_q, sl)
+        for rho_q, theta, Fb, f in self._points(x):
             ph.append(self.model.fluid_pressure(Fb, f)[0])
             A = self.model._c(Fb, f, "tangent")
-            K = np.einsum("...iikk->...", A) / 9.0
-            L.append(-beta * K * theta / rho_q)
+            L.append(-beta * np.einsum("...iikk->...", A) / 9.0 * theta / rho_q)
             rk.append(rho_q)
         return FixedStress(self, ctx, np.concatenate(ph), np.concatenate(L), np.concatenate(rk))
+
+    def _points(self, x: np.ndarray):
+        """Per chunk: (rho0^f, theta, Fbar, QuadratureFields) at the quadrature points of x,
+        the collagen from the unknown when it is one."""
+        a = self.asm
+        parts = self.layout.split(x)
+        for sl in a.chunks():
+            rho_q = np.einsum("eqa,ea->eq", a.N[sl], parts["rho0_f"][self.sdofs[sl]])
+            c_q = (np.einsum("eqa,ea->eq", a.N[sl], parts["rho0_c"][self.sdofs[sl]])
+                   if self.collagen else None)
+            _, _, theta, _, Fb = self._kinematics(parts["u"], sl)
+            yield rho_q, theta, Fb, self.quadrature_fields(rho_q, sl, c_q)
+
+    def fluid_slopes(self, x: np.ndarray, *, beta: float = 1.0):
+        """(M, K) at the quadrature points (e, q) of x: M = -dp^/drho0^f, the fluid's own
+        slope at fixed F (0 on the cavitated branch and for the lower bound), and
+        K = beta K^c theta / rho0^f, K^c = (1/9) 1 : A^c : 1 the drained solid's bulk
+        modulus at Fbar, in the same units (Pa m^3/kg); for the fixed-stress splits."""
+        M, K = [], []
+        for rho_q, theta, Fb, f in self._points(x):
+            M.append(-self.model.fluid_pressure(Fb, f)[2])
+            A = self.model._c(Fb, f, "tangent")
+            K.append(beta * np.einsum("...iikk->...", A) / 9.0 * theta / rho_q)
+        return np.concatenate(M), np.concatenate(K)
 
     # ------------------------------------------------------------------ output
     def nodal_field(self, x: np.ndarray, name: str) -> np.ndarray:

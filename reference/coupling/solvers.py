@@ -60,7 +60,6 @@ Each returns a :class:`StepRecord`.
 
 from __future__ import annotations
 
-import inspect
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -231,10 +230,7 @@ class _Step:
 
 def _start(problem, x0, ctx, linear_solver, rtol, atol) -> _Step:
     K0 = problem.jacobian(x0, ctx)
-    if "K" in inspect.signature(problem.residual_scales).parameters:
-        scales = problem.residual_scales(x0, ctx, K=K0)      # its floors from K0's blocks
-    else:
-        scales = problem.residual_scales(x0, ctx)
+    scales = problem.residual_scales(x0, ctx, K=K0)          # its floors from K0's blocks
     norm = CoupledNorm(problem, scales)
     solve = get_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
     floor = round_off_floor(problem, x0, ctx, norm, K0)
@@ -494,28 +490,6 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
     return rec
 
 
-def fluid_slopes(problem, x: np.ndarray, *, beta: float = 1.0):
-    """(M, K) at the quadrature points (e, q) of x: M = -dp^/drho0^f, the fluid's own slope
-    at fixed F (``TissueModel.fluid_pressure``; 0 on the cavitated branch and for the lower
-    bound), and K = beta K^c theta / rho0^f, K^c = (1/9) 1 : A^c : 1 the drained solid's
-    bulk modulus at Fbar, in the same units (Pa m^3/kg). Stop-gap using the problem's
-    private kinematics until ``CoupledProblem.fluid_slopes`` exists (then that is used)."""
-    a = problem.asm
-    parts = problem.layout.split(x)
-    M, K = [], []
-    for sl in a.chunks():
-        rho_q = np.einsum("eqa,ea->eq", a.N[sl], parts["rho0_f"][problem.sdofs[sl]])
-        c_q = (np.einsum("eqa,ea->eq", a.N[sl], parts["rho0_c"][problem.sdofs[sl]])
-               if "rho0_c" in problem.names else None)
-        _, _, theta, _, Fb = problem._kinematics(parts["u"], sl)
-        f = (problem.quadrature_fields(rho_q, sl) if c_q is None
-             else problem.quadrature_fields(rho_q, sl, c_q))
-        M.append(-problem.model.fluid_pressure(Fb, f)[2])
-        A = problem.model._c(Fb, f, "tangent")
-        K.append(beta * np.einsum("...iikk->...", A) / 9.0 * theta / rho_q)
-    return np.concatenate(M), np.concatenate(K)
-
-
 class ProjectedFixedStress:
     """The transport step of :func:`accelerated`: the transport blocks at fixed u with the
     fluid stress of the projected fixed-stress law
@@ -539,8 +513,7 @@ class ProjectedFixedStress:
         self.names = transport_names(problem)
         a = problem.asm
         self.rho_k = problem.layout.split(x)["rho0_f"].copy()
-        M, K = (problem.fluid_slopes(x, beta=beta) if hasattr(problem, "fluid_slopes")
-                else fluid_slopes(problem, x, beta=beta))
+        M, K = problem.fluid_slopes(x, beta=beta)
         with np.errstate(invalid="ignore", divide="ignore"):
             self.c = np.where(M > 0, M * M / (M + K), 0.0)
         Pm = a.Pm if a.Pm is not None else np.broadcast_to(np.eye(a.w.shape[1]),
