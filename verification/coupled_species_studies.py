@@ -34,10 +34,10 @@ from reference.coupling.march import march
 from reference.coupling.problem import Constraint
 from reference.coupling.species import MichaelisMenten, Solute
 from reference.fem.spaces import element_for
-from verification.convergence import Level, StudyResult, interpolant_caps, register_study
+from verification.convergence import Level, StudyResult, register_study
 from verification.coupled_studies import (
-    K_F, ORDER_TOL, SPACE_LEVELS, TIME_T_END, CoupledStudyError, _bases, build, exact_fields,
-    field_norms, interface_supply, interpolant_errors, mesh_for, newton_options)
+    K_F, SPACE_LEVELS, TIME_T_END, CoupledStudyError, _bases, build, exact_fields, field_norms,
+    interface_supply, interpolant_errors, mesh_for, newton_options, space_result)
 from verification.mechanics_studies import KAPPA_F_MMS
 from verification.provenance import provenance
 
@@ -128,10 +128,8 @@ def run_species_study(name: str, quick: bool, *, levels=None, steps=None,
         lv.append(Level(h=1.0 / n, dt=TIME_T_END / N, dofs=pb.layout.size, errors=err,
                         wall_s=time.perf_counter() - t0))
     interp = species_interpolant_errors(spc, max(ns), TIME_T_END)
-    return StudyResult(
-        study=name, equation="massbalance1", levels=lv, expected_order=dict(EXPECTED),
-        tolerance={k: ORDER_TOL for k in EXPECTED},
-        finest_cap=interpolant_caps({k: interp[k] for k in EXPECTED}), refine="h",
+    return space_result(
+        name, lv, EXPECTED, interp,
         notes=(f"transient coupled u, rho0^f, p, rho^s, rho0^c: upper bound, axisymmetric "
                f"Q1 F-bar, growing collagen in the mechanics, solute advected by M^f and "
                f"converted by Michaelis-Menten, BDF2 {N} steps to T = {TIME_T_END:g} s; "

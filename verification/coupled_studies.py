@@ -328,6 +328,17 @@ def asserted_norms(order: int) -> dict[str, float]:
     return out
 
 
+def space_result(name: str, levels, expected: dict, interp: dict, *, notes: str,
+                 provenance: dict) -> StudyResult:
+    """A space study's record: orders within ``ORDER_TOL``, finest errors capped by the
+    interpolant's (``interpolant_caps``)."""
+    return StudyResult(
+        study=name, equation="massbalance1", levels=levels, expected_order=dict(expected),
+        tolerance={k: ORDER_TOL for k in expected},
+        finest_cap=interpolant_caps({k: interp[k] for k in expected}), refine="h",
+        notes=notes, provenance=provenance)
+
+
 def run_space_study(name: str, geometry: str, order: int, fluid: str, quick: bool, *,
                     levels=None, D_f=None, solver_options=None) -> StudyResult:
     """The steady study (module docstring); ``D_f`` and ``solver_options`` (passed to the
@@ -345,10 +356,8 @@ def run_space_study(name: str, geometry: str, order: int, fluid: str, quick: boo
     expected = asserted_norms(order)
     interp = interpolant_errors(case, max(ns), order)
     D = float(case.fields["D_f"]) if D_f is None else float(D_f)
-    return StudyResult(
-        study=name, equation="massbalance1", levels=lv, expected_order=expected,
-        tolerance={k: ORDER_TOL for k in expected},
-        finest_cap=interpolant_caps({k: interp[k] for k in expected}), refine="h",
+    return space_result(
+        name, lv, expected, interp,
         notes=(f"steady coupled u, rho0^f, p, {geometry} Q{order} {FORMULATION[order]}, "
                f"{fluid} bound, WLC with growth, M^f = D^f J GRAD p (D^f = {D:g} s), sink "
                f"k_f = {K_F:g} 1/s" + (", interface source on z = 1/2" if fluid == "upper"
@@ -514,10 +523,8 @@ def run_transient_study(name: str, quick: bool, *, levels=None, steps=None, D_f=
                         wall_s=time.perf_counter() - t0))
     expected = asserted_norms(1)
     interp = interpolant_errors(case, max(ns), 1, TIME_T_END)
-    return StudyResult(
-        study=name, equation="massbalance1", levels=lv, expected_order=expected,
-        tolerance={k: ORDER_TOL for k in expected},
-        finest_cap=interpolant_caps({k: interp[k] for k in expected}), refine="h",
+    return space_result(
+        name, lv, expected, interp,
         notes=(f"transient coupled u, rho0^f, p, upper bound, axisymmetric Q1 fbar, BDF2 "
                f"{N} steps to T = {TIME_T_END:g} s, errors against the exact fields at T; "
                f"rho_L2, rho_H1 reported, not asserted"),

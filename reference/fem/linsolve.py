@@ -219,18 +219,30 @@ def _relative_residual(A, x, b) -> float:
 
 # -------------------------------------------------------------------- SuperLU
 
-def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True) -> LinearSolver:
+def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True,
+                 equilibrate: bool = False) -> LinearSolver:
     """SuperLU with the column ordering ``permc_spec`` (scipy's names) on the system with
-    the known rows eliminated (``eliminate``, module docstring)."""
+    the known rows eliminated (``eliminate``, module docstring). ``equilibrate``: solve
+    D_r A D_c y = D_r b, x = D_c y, D_r scaling every row and then D_c every column to unit
+    maximum: for block systems whose rows differ by many decades (the coupled problem's
+    u, rho0^f, p rows; a confined column's condition number 4e24 unscaled), where the
+    unscaled factorisation leaves a block's residual above its round-off floor."""
 
     def solve(K, r: np.ndarray) -> np.ndarray:
         A, b, known, _ = _prepare(K, r, eliminate, False)
-        x = np.asarray(spla.spsolve(A.tocsc(), b, permc_spec=permc_spec), dtype=float)
+        if equilibrate:
+            dr = 1.0 / abs(A).max(axis=1).toarray().ravel()
+            Ar = sp.diags(dr) @ A
+            dc = 1.0 / abs(Ar).max(axis=0).toarray().ravel()
+            y = spla.spsolve(sp.csc_matrix(Ar @ sp.diags(dc)), dr * b, permc_spec=permc_spec)
+            x = dc * np.asarray(y, dtype=float)
+        else:
+            x = np.asarray(spla.spsolve(A.tocsc(), b, permc_spec=permc_spec), dtype=float)
         _set_known(x, A, b, known)
         return x.reshape(np.shape(r))
 
     solve.__doc__ = (f"K x = r by SuperLU (permc_spec={permc_spec!r}, "
-                     f"eliminate={eliminate}).")
+                     f"eliminate={eliminate}, equilibrate={equilibrate}).")
     return solve
 
 

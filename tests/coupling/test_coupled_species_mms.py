@@ -53,27 +53,28 @@ def test_control_growth_not_fed_to_the_mechanics(monkeypatch):
     assert {"u_L2", "u_H1"} & bad, bad
 
 
-def test_control_solute_advection_dropped(monkeypatch):
+def _patch_solute_arguments(monkeypatch, change):
+    """Call the solute terms with ``change(args)`` instead of their arguments."""
     original = CoupledProblem._solute_terms
+    monkeypatch.setattr(CoupledProblem, "_solute_terms",
+                        lambda self, *args: original(self, *change(list(args))))
 
-    def no_advection(self, *args):
-        args = list(args)
+
+def test_control_solute_advection_dropped(monkeypatch):
+    def no_advection(args):
         args[18] = np.zeros_like(args[18])           # gp: GRAD p in the solute balance
-        return original(self, *args)
-    monkeypatch.setattr(CoupledProblem, "_solute_terms", no_advection)
+        return args
+    _patch_solute_arguments(monkeypatch, no_advection)
     bad = failing_norms(_run())
     assert {"s_L2", "s_H1"} & bad, bad
 
 
 def test_control_solute_storage_without_J(monkeypatch):
-    original = CoupledProblem._solute_terms
-
-    def no_J(self, *args):
-        args = list(args)
-        rate = args[-1]
+    def no_J(args):
+        rate = args[-1]                              # rate(name, q, weight=J of each state)
         args[-1] = lambda name, q, weight=None: rate(name, q)
-        return original(self, *args)
-    monkeypatch.setattr(CoupledProblem, "_solute_terms", no_J)
+        return args
+    _patch_solute_arguments(monkeypatch, no_J)
     bad = failing_norms(_run())
     assert {"s_L2", "s_H1", "c_L2"} & bad, bad
 

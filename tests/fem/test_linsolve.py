@@ -317,3 +317,20 @@ def test_amg_reuses_the_aggregation_for_an_unchanged_pattern():
         Ks = (K * scale).tocsr()
         assert _relative_residual(Ks, solve(Ks, r), r) <= 1e-10
     assert solve.setups == 1 and solve.krylov == "cg"
+
+
+def test_equilibrated_superlu_solves_a_badly_scaled_block_system():
+    """Rows in units 1e12 apart (as the coupled problem's blocks): equilibrated SuperLU
+    returns the same solution as the plain one where the plain one is accurate, and its
+    scaled residual is at round-off."""
+    rng = np.random.default_rng(3)
+    n = 40
+    A = sp.random(n, n, density=0.2, random_state=rng, format="csr") + 10 * sp.eye(n)
+    D = sp.diags(np.where(np.arange(n) < n // 2, 1e12, 1.0))
+    K = (D @ A).tocsr()
+    r = D @ rng.standard_normal(n)
+    x = get_linear_solver("superlu", equilibrate=True)(K, r)
+    y = get_linear_solver("superlu")(K, r)
+    rhs = np.linalg.solve(D.toarray(), r)                      # A x = D^-1 r, O(1)
+    assert np.abs(A @ x - rhs).max() < 1e-12 * np.abs(rhs).max()
+    assert np.allclose(x, y, rtol=1e-10, atol=0)
