@@ -113,24 +113,22 @@ def time_refinement():
     return {test: cf.time_study(test) for test in ("creep", "relaxation")}
 
 
-@pytest.mark.parametrize("test", ["creep", "relaxation"])
-def test_space_refinement_order_and_caps(space, test):
-    st = space[test]
+def _check_study(st, kind: str) -> None:
     print(st.table())
     assert st.passed["monotone"], st.errors
     assert st.passed["caps"], (st.errors, st.caps)
-    assert abs(st.asymptotic_order - cf.EXPECTED_ORDER[("Q2", "space")]) <= cf.ORDER_TOL["space"], \
+    assert abs(st.asymptotic_order - cf.EXPECTED_ORDER[("Q2", kind)]) <= cf.ORDER_TOL[kind], \
         st.orders
+
+
+@pytest.mark.parametrize("test", ["creep", "relaxation"])
+def test_space_refinement_order_and_caps(space, test):
+    _check_study(space[test], "space")
 
 
 @pytest.mark.parametrize("test", ["creep", "relaxation"])
 def test_time_refinement_order_and_caps(time_refinement, test):
-    st = time_refinement[test]
-    print(st.table())
-    assert st.passed["monotone"], st.errors
-    assert st.passed["caps"], (st.errors, st.caps)
-    assert abs(st.asymptotic_order - cf.EXPECTED_ORDER[("Q2", "time")]) <= cf.ORDER_TOL["time"], \
-        st.orders
+    _check_study(time_refinement[test], "time")
 
 
 @pytest.mark.parametrize("test", ["creep", "relaxation"])
