@@ -217,6 +217,25 @@ def _relative_residual(A, x, b) -> float:
     return float(np.linalg.norm(A @ x - b)) / nb if nb > 0 else float(np.linalg.norm(A @ x))
 
 
+def _row_scaled_residual(A, x, b) -> float:
+    """||D (A x - b)|| / ||D b||, D = 1 / max_j |A_ij| per row: the backward error of a
+    solve whose rows carry different units (the coupled problem's blocks), where the
+    plain relative residual is dominated by the largest rows."""
+    d = abs(A).max(axis=1).toarray().ravel()
+    d = np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0), 1.0)
+    return _relative_residual(sp.diags(d) @ A, x, d * b)
+
+
+def _equilibrate(A: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """(D_r A D_c, D_r, D_c): rows, then columns, scaled to unit maximum (same pattern)."""
+    dr = 1.0 / abs(A).max(axis=1).toarray().ravel()
+    Ar = sp.diags(dr) @ A
+    dc = 1.0 / abs(Ar).max(axis=0).toarray().ravel()
+    As = (Ar @ sp.diags(dc)).tocsr()
+    As.sort_indices()
+    return As, dr, dc
+
+
 # -------------------------------------------------------------------- SuperLU
 
 def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True,
@@ -231,11 +250,9 @@ def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True,
     def solve(K, r: np.ndarray) -> np.ndarray:
         A, b, known, _ = _prepare(K, r, eliminate, False)
         if equilibrate:
-            dr = 1.0 / abs(A).max(axis=1).toarray().ravel()
-            Ar = sp.diags(dr) @ A
-            dc = 1.0 / abs(Ar).max(axis=0).toarray().ravel()
-            y = spla.spsolve(sp.csc_matrix(Ar @ sp.diags(dc)), dr * b, permc_spec=permc_spec)
-            x = dc * np.asarray(y, dtype=float)
+            As, dr, dc = _equilibrate(A)
+            x = dc * np.asarray(spla.spsolve(As.tocsc(), dr * b, permc_spec=permc_spec),
+                                dtype=float)
         else:
             x = np.asarray(spla.spsolve(A.tocsc(), b, permc_spec=permc_spec), dtype=float)
         _set_known(x, A, b, known)
@@ -334,14 +351,21 @@ class PardisoSolver:
 
         A, b, known, sym = _prepare(K, r, self.eliminate, self.symmetric)
         M = upper_triangle(A) if sym else None
+        scale = None
         if M is None:
             mtype, M = 11, A
             if not np.diff(M.indptr).all():       # PARDISO crashes on an empty row
                 raise LinearSolveError("pardiso: the matrix has an empty row (singular)")
+            # nonsymmetric: factorize the equilibrated matrix (same pattern, so the analysis
+            # is kept): the coupled problem's blocks differ by many decades
+            M, dr, dc = _equilibrate(M)
+            scale = (dr, dc)
         else:
             mtype = -2 if self._indefinite else 2
         try:
-            x = self._pardiso(M, b, mtype)
+            x = self._pardiso(M, b if scale is None else scale[0] * b, mtype)
+            if scale is not None:
+                x = scale[1] * x
         except PyPardisoError as exc:
             # -4: a zero or negative pivot, i.e. not positive definite: LDL^T from now on
             if not (mtype == 2 and self.spd == "auto" and getattr(exc, "value", None) == -4):
@@ -352,9 +376,10 @@ class PardisoSolver:
         self.matrix_type = mtype
         self.inertia = {2: (A.shape[0], 0), 11: None}.get(
             mtype, (int(self._solver.get_iparm(22)), int(self._solver.get_iparm(23))))
-        self.relative_residual = _relative_residual(A, x, b)
+        self.relative_residual = _row_scaled_residual(A, x, b)
         if not self.relative_residual <= _PARDISO_RTOL:
-            raise LinearSolveError(f"pardiso: relative residual {self.relative_residual:.3e}"
+            raise LinearSolveError(f"pardiso: row-scaled relative residual "
+                                   f"{self.relative_residual:.3e}"
                                    f" > {_PARDISO_RTOL:.0e} (matrix type {mtype})")
         return x.reshape(np.shape(r))
 
