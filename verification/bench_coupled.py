@@ -229,7 +229,10 @@ def bench_large(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 3,
     x0 = pb.initial_state(rho0_f=500.0)
     ctx1 = StepContext(t=0.1, dt=0.1, scheme="be", step=1, history=(x0,))
     t0 = time.perf_counter()
-    step = solve_step("accelerated", pb, x0.copy(), ctx1, linear_solver=linear_solver)
+    # the state's preparation uses SuperLU: Pardiso's perturbed pivots on the transport
+    # block's bath rows (zero diagonal) fail its accuracy check in 3D (row-scaled residual
+    # 5.8e-7); the timed iteration below uses ``linear_solver``
+    step = solve_step("accelerated", pb, x0.copy(), ctx1, linear_solver="superlu")
     step_s = time.perf_counter() - t0
     x = step.x
     ctx = StepContext(t=0.2, dt=0.1, scheme="be", step=1, history=(x,))
