@@ -108,12 +108,12 @@ from __future__ import annotations
 
 import csv
 import os
-import tempfile
 import time
 from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from reference.atomic import atomic_path
 from reference.coupling.march import march
 from reference.coupling.problem import Constraint, CoupledProblem, Load
 from reference.fem.field import StepContext
@@ -460,12 +460,9 @@ CSV_COLUMNS = (("t_s", None), ("top_displacement_m", "top_displacement"),
 
 
 def _write_csv(path: str, results: dict) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".csv")
     extra = ("series", "backward_euler", "linear_part", "even_part")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
+    with atomic_path(path, suffix=".csv") as tmp:
+        with open(tmp, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(["test", "T", *(c for c, _ in CSV_COLUMNS), *extra])
             for test, r in results.items():
@@ -474,11 +471,6 @@ def _write_csv(path: str, results: dict) -> None:
                     w.writerow([test, repr(float(t / r["tau"])), repr(float(t)),
                                 *(repr(float(h[k][i])) for _, k in CSV_COLUMNS[1:]),
                                 *(repr(float(r[k][i])) for k in extra)])
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
 
 
 def _plot(path: str, col: co.Column, results: dict) -> None:

@@ -23,13 +23,12 @@ cross-section of the mesh) and the lateral stretch 1 + u_r(R)/R are compared.
 from __future__ import annotations
 
 import csv
-import os
-import tempfile
 import time
 from collections.abc import Callable
 
 import numpy as np
 
+from reference.atomic import atomic_path
 from reference.parameters import GEOMETRY, TENDON
 from verification.confined import run_confined
 from verification.convergence import save_figure_atomic, write_json_atomic
@@ -206,20 +205,11 @@ def _cases() -> list[UniaxialCase]:
 
 
 def _write_csv_atomic(path: str, rows: list[dict]) -> None:
-    directory = os.path.dirname(os.path.abspath(path))
-    os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=".csv")
-    try:
-        with os.fdopen(fd, "w", newline="") as fh:
-            fields = list(dict.fromkeys(k for r in rows for k in r))
-            w = csv.DictWriter(fh, fieldnames=fields)
-            w.writeheader()
-            w.writerows(rows)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path, suffix=".csv") as tmp, open(tmp, "w", newline="") as fh:
+        fields = list(dict.fromkeys(k for r in rows for k in r))
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
 
 
 def _plot(results: list[dict], path: str) -> None:

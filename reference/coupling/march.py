@@ -12,12 +12,11 @@ the residual history, and the last converged state is written to ``checkpoint`` 
 
 from __future__ import annotations
 
-import os
-import tempfile
 from dataclasses import dataclass, field
 
 import numpy as np
 
+from reference.atomic import atomic_path
 from reference.coupling.problem import CoupledStateError
 from reference.coupling.solvers import StepRecord, solve_step
 from reference.fem.field import StepContext
@@ -42,16 +41,8 @@ class CoupledRun:
 
 
 def _write_npz_atomic(path: str, **arrays) -> None:
-    directory = os.path.dirname(os.path.abspath(path)) or "."
-    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=directory)
-    os.close(fd)
-    try:
+    with atomic_path(path, suffix=".npz") as tmp:
         np.savez(tmp, **arrays)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
 
 
 def march(problem, x0: np.ndarray, times, *, solver: str = "monolithic", scheme: str = "be",

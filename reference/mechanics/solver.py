@@ -22,8 +22,6 @@ files are written to a temporary name and renamed.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -31,6 +29,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from reference.atomic import atomic_path
 from reference.fem.linsolve import DEFAULT_LINEAR_SOLVER, get_linear_solver
 from reference.mechanics.assembly import MechanicsAssembler
 from reference.fem.newton import NewtonError, NewtonResult, newton
@@ -465,13 +464,5 @@ class MechanicsSolver:
             m.cell_data[k] = [self.element_means(post[k])]
         for k in ("sigma", "sigma_c", "sigma_f", "P"):
             m.cell_data[k] = [self.element_means(post[k]).reshape(-1, 9)]
-        directory = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(suffix=".vtu", dir=directory)
-        os.close(fd)
-        try:
+        with atomic_path(path, suffix=".vtu") as tmp:
             meshio.write(tmp, m, file_format="vtu")
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.remove(tmp)
-            raise
