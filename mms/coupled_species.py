@@ -28,20 +28,13 @@ from dataclasses import dataclass
 import sympy as sp
 
 import mms.sources as msrc
-from mms.coupled import ManufacturedCoupled, _callable, manufactured_coupled
+from mms.coupled import ManufacturedCoupled, _callable, _divergence, manufactured_coupled
 from mms.mechanics import deformation_gradient
 
 D_S_MMS = 0.04          # m^2/s: DIV(J D C^-1 GRAD rho^s) ~ D pi^2 0.25 ~ 0.1 kg/m^3/s, the
                         # size of the storage d(J rho^s)/dt ~ 0.1 and of Pi^s ~ 0.1
 MM_MMS = {"rho_cell": 1.0, "k_max": 0.2, "rho_s_m": 0.5}   # Pi^s ~ 0.2 rho/(0.5 + rho) ~ 0.1
 GROWTH_MMS = 0.1        # 1/s: rho0^c grows 5 % by t = 0.5 s
-
-
-def _divergence(M, X, geometry: str) -> sp.Expr:
-    if geometry == "axisymmetric":
-        R, Z = X
-        return sp.diff(R * M[0], R) / R + sp.diff(M[1], Z)
-    return sum(sp.diff(M[i], X[i]) for i in range(len(X)))
 
 
 def species_forcing(*, geometry: str, X, T, u, rho0_f, M_f, div_M_f=None, rho_s, rho0_c,

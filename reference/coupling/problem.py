@@ -218,6 +218,8 @@ class CoupledProblem:
                     raise ValueError(f"reaction {type(r).__name__} depends on {v!r}, which "
                                      f"is not an unknown; blocks: {self.names}")
         self.pairs = self._coupling_pairs()
+        self.transport_names = tuple(n for n in self.names if n != "u")
+        """The blocks of the transport half of a split: every block but the displacement."""
         X = a.X
         self._c = _at_points(self.fields["rho0_c"], X, "rho0_c")
         self._c_ini = _at_points(self.fields.get("rho0_c_ini", self._c), X, "rho0_c_ini")
@@ -413,9 +415,13 @@ class CoupledProblem:
                                               tangent=("u", "u") in jac)
             if "u" in want:
                 res["u"] = np.einsum("eqx,eqxm->em", S.reshape(S.shape[:2] + (9,)), B)
+                body = np.zeros_like(res["u"])
                 if self.body_force is not None:
                     b0 = np.asarray(self.body_force(a.X[:, sl], ctx.t), float)
-                    res["u"] -= np.einsum("ieq,eqa,eq->eai", b0, N, w).reshape(w.shape[0], -1)
+                    body = np.einsum("ieq,eqa,eq->eai", b0, N, w).reshape(w.shape[0], -1)
+                    res["u"] -= body
+                if terms is not None:
+                    terms["u"] = body
             if ("u", "u") in jac:
                 mats["u", "u"] = a.element_matrices(sl, T)
         if ("u", "rho0_f") in jac:
@@ -624,31 +630,48 @@ class CoupledProblem:
             return self.fluid_supply is not None
         return name == "rho_s" and self.solute is not None and self.solute.supply is not None
 
+    def _assembled(self, x: np.ndarray, ctx: StepContext, blocks: tuple[str, ...],
+                   with_terms: bool = False):
+        """One pass over the elements: {b: R_b} before any row is replaced (loads and
+        supplies subtracted), and with ``with_terms`` {b: T_b}, the second of the two terms
+        whose difference is R_b (u: body force and loads; rho0_f: flux and supply; p: int
+        p^ w; rho_s: flux and supply; rho0_c: source), so that R_b = A_b - T_b."""
+        acc = {b: [] for b in blocks}
+        tacc = {b: [] for b in blocks}
+        for sl in self.asm.chunks():
+            terms: dict | None = {} if with_terms else None
+            res, _ = self._element(x, ctx, sl, set(blocks), set(), terms=terms)
+            for b in blocks:
+                acc[b].append((sl, res[b]))
+                if with_terms:
+                    tacc[b].append((sl, terms[b]))
+        R, T = {}, {}
+        for b in blocks:
+            given = np.zeros(self.layout.sizes[self.names.index(b)])
+            if b == "u" and self._loads:
+                given += self._loads_at(ctx.t)
+            if self._has_supply(b):
+                given += self._supply_at(ctx.t, b)
+            R[b] = self._scatter(b, acc[b]) - given
+            if with_terms:
+                T[b] = self._scatter(b, tacc[b]) + given
+        return (R, T) if with_terms else R
+
     def residual(self, x: np.ndarray, ctx: StepContext,
                  blocks: tuple[str, ...] | None = None) -> dict[str, np.ndarray]:
         """{name: R_name} for the blocks asked for (all by default), Dirichlet rows
         k_b (x_d - g_d(t)). Raises :class:`CoupledStateError` on an inadmissible state."""
         blocks = tuple(blocks or self.names)
-        acc = {b: [] for b in blocks}
-        for sl in self.asm.chunks():
-            res, _ = self._element(x, ctx, sl, set(blocks), set())
-            for b in blocks:
-                acc[b].append((sl, res[b]))
+        out = self._assembled(x, ctx, blocks)
         parts = self.layout.split(x)
-        out = {}
         for b in blocks:
-            R = self._scatter(b, acc[b])
-            if b == "u" and self._loads:
-                R -= self._loads_at(ctx.t)
-            if self._has_supply(b):
-                R -= self._supply_at(ctx.t, b)
+            R = out[b]
             d = self.constrained[b]
             if d.size:
                 R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d] - self.dirichlet_values(b, ctx.t))
             if b == "rho0_f" and self.bath.size:
                 R[self.bath] = self.bath_scale(ctx) * (parts["p"][self.bath]
                                                        - self.bath_values(ctx.t))
-            out[b] = R
         return out
 
     def residual_scales(self, x: np.ndarray, ctx: StepContext, K=None) -> dict[str, float]:
@@ -661,34 +684,23 @@ class CoupledProblem:
         so that a block at rest (p = 0 before any load) is not measured against zero.
         ``K``: the full Jacobian at x if already assembled (its diagonal blocks are the
         ones the floors need; otherwise each is assembled)."""
+        R, T = self._assembled(x, ctx, self.names, with_terms=True)
+        parts = self.layout.split(x)
         out = {}
         for b in self.names:
-            terms = {t: [] for t in range(3)}
-            for sl in self.asm.chunks():
-                for t, Re in enumerate(self._element_terms(x, ctx, sl, b)):
-                    terms[t].append((sl, Re))
             free = np.ones(self.layout.sizes[self.names.index(b)], dtype=bool)
             free[self.constrained[b]] = False
             if b == "rho0_f":
                 free[self.bath] = False
-            total = 0.0
-            for t in range(3):
-                if terms[t]:
-                    v = self._scatter(b, terms[t])
-                    if b == "u" and t == 1 and self._loads:
-                        v = v + self._loads_at(ctx.t)
-                    if t == 1 and self._has_supply(b):
-                        v = v + self._supply_at(ctx.t, b)
-                    total += float(np.linalg.norm(v[free]))
+            total = float(np.linalg.norm((R[b] + T[b])[free]) + np.linalg.norm(T[b][free]))
             d = self.constrained[b]
             if d.size:                  # the Dirichlet rows k_b (x_d - g_d): both terms
                 k = self.dirichlet_scale(b, ctx)
-                total += k * (np.linalg.norm(self.layout.split(x)[b][d])
+                total += k * (np.linalg.norm(parts[b][d])
                               + np.linalg.norm(self.dirichlet_values(b, ctx.t)))
             if b == "rho0_f" and self.bath.size:
-                total += self.bath_scale(ctx) * (
-                    np.linalg.norm(self.layout.split(x)["p"][self.bath])
-                    + np.linalg.norm(self.bath_values(ctx.t)))
+                total += self.bath_scale(ctx) * (np.linalg.norm(parts["p"][self.bath])
+                                                 + np.linalg.norm(self.bath_values(ctx.t)))
             if K is None:
                 Kb = self.jacobian(x, ctx, (b,), (b,))
             else:
@@ -697,21 +709,6 @@ class CoupledProblem:
             floor = float(np.linalg.norm((Kb @ np.full(Kb.shape[1], self.resolution[b]))[free]))
             out[b] = max(total, floor, np.finfo(float).tiny)
         return out
-
-    def _element_terms(self, x, ctx, sl, b):
-        """The two terms whose difference is block b's element residual (see
-        :meth:`residual_scales`): u: int S : B + body force, body force; rho0_f: storage
-        and sources, flux; p: int p w, int p^ w; rho_s: storage and sources, flux;
-        rho0_c: storage, source."""
-        terms: dict = {}
-        res, _ = self._element(x, ctx, sl, {b}, set(), terms=terms)
-        if b == "u":
-            a = self.asm
-            body = (np.zeros_like(res["u"]) if self.body_force is None else
-                    np.einsum("ieq,eqa,eq->eai", np.asarray(self.body_force(a.X[:, sl], ctx.t)),
-                              a.N[sl], a.w[sl]).reshape(res["u"].shape))
-            return [res["u"] + body, body]
-        return [res[b] + terms[b], terms[b]]
 
     def dirichlet_scale(self, name: str, ctx: StepContext) -> float:
         """k_b of ``reference.fem.field``: mean |diagonal| of block b's Jacobian, computed
@@ -735,14 +732,7 @@ class CoupledProblem:
         """int_Gamma M^f . N w dA at the bath dofs (kg/s, axisymmetric per radian; outward
         positive): the reaction of the replaced fluid-balance rows, minus their unreplaced
         residual (the weak balance with the boundary term is R_rho + int_Gamma M.N w = 0)."""
-        acc = []
-        for sl in self.asm.chunks():
-            res, _ = self._element(x, ctx, sl, {"rho0_f"}, set())
-            acc.append((sl, res["rho0_f"]))
-        R = self._scatter("rho0_f", acc)
-        if self._has_supply("rho0_f"):
-            R -= self._supply_at(ctx.t, "rho0_f")
-        return -R[self.bath]
+        return -self._assembled(x, ctx, ("rho0_f",))["rho0_f"][self.bath]
 
     def _targets(self, rows, cols, r_off, c_off):
         """The replaced rows of a matrix with blocks ``rows`` x ``cols``: (matrix row,
@@ -916,8 +906,8 @@ class FixedStress:
 
     @property
     def names(self) -> tuple[str, ...]:
-        """The blocks of the transport step: every block but u, in the problem's order."""
-        return tuple(n for n in self.pb.names if n != "u")
+        """The blocks of the transport step (``CoupledProblem.transport_names``)."""
+        return self.pb.transport_names
 
     def residual(self, x: np.ndarray) -> dict[str, np.ndarray]:
         pb, a = self.pb, self.pb.asm

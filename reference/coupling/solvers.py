@@ -80,8 +80,8 @@ at 3.4 of it: the safeguarded Newton then rejects every step), so one decade of 
 
 
 def transport_names(problem) -> tuple[str, ...]:
-    """The blocks of the transport half of a split: every block but the displacement."""
-    return tuple(n for n in problem.names if n != "u")
+    """The blocks of the transport half of a split (``CoupledProblem.transport_names``)."""
+    return problem.transport_names
 
 
 def mechanics_reads(problem) -> tuple[str, ...]:

@@ -11,10 +11,12 @@ Negative control: the monolithic matrix with one coupling block dropped fails th
 import numpy as np
 import pytest
 
-from reference.coupling.problem import COUPLING_PAIRS, NAMES, Constraint, CoupledProblem
+from reference.coupling.problem import Constraint, CoupledProblem
 from reference.fem.field import StepContext
 from reference.fem.spaces import rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
+
+from . import fd_check
 
 SCALE = {"u": 1e-3, "rho0_f": 5.0, "p": 100.0}   # size of each field's perturbation
 TOL = 1e-5                                       # relative, central differences (docstring)
@@ -46,23 +48,7 @@ def random_state(pb, seed):
 
 
 def block_errors(pb, x, ctx, drop=()):
-    rng = np.random.default_rng(7)
-    K = pb.jacobian(x, ctx, NAMES, NAMES, drop=drop)
-    out = {}
-    for c in NAMES:
-        v = np.zeros_like(x)
-        sl = pb.layout.slice(c)
-        v[sl] = SCALE[c] * rng.standard_normal(sl.stop - sl.start)
-        eps = 1e-5
-        Rp = pb.residual(x + eps * v, ctx)
-        Rm = pb.residual(x - eps * v, ctx)
-        Kv = K @ v
-        for r in NAMES:
-            fd = (Rp[r] - Rm[r]) / (2 * eps)
-            an = Kv[pb.layout.slice(r)]
-            scale = max(np.linalg.norm(fd), np.linalg.norm(an), 1e-300)
-            out[r, c] = np.linalg.norm(fd - an) / scale if scale > 1e-300 else 0.0
-    return out
+    return fd_check.block_errors(pb, x, ctx, SCALE, drop)
 
 
 CTX = StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=())

@@ -24,6 +24,8 @@ from reference.fem.field import StepContext
 from reference.fem.spaces import rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
 
+from . import fd_check
+
 SCALE = {"u": 1e-3, "rho0_f": 5.0, "p": 100.0, "rho_s": 0.1, "rho0_c": 5.0}
 TOL = 1e-5      # relative, central differences with eps = 1e-5 of each field's scale
 H = 1e-3        # m, the side of the test domain
@@ -69,22 +71,7 @@ def random_state(pb, seed):
 
 
 def block_errors(pb, x, ctx, drop=()):
-    rng = np.random.default_rng(7)
-    K = pb.jacobian(x, ctx, drop=drop)
-    out = {}
-    for c in pb.names:
-        v = np.zeros_like(x)
-        sl = pb.layout.slice(c)
-        v[sl] = SCALE[c] * rng.standard_normal(sl.stop - sl.start)
-        eps = 1e-5
-        Rp, Rm = pb.residual(x + eps * v, ctx), pb.residual(x - eps * v, ctx)
-        Kv = K @ v
-        for r in pb.names:
-            fd = (Rp[r] - Rm[r]) / (2 * eps)
-            an = Kv[pb.layout.slice(r)]
-            scale = max(np.linalg.norm(fd), np.linalg.norm(an))
-            out[r, c] = np.linalg.norm(fd - an) / scale if scale > 0 else 0.0
-    return out
+    return fd_check.block_errors(pb, x, ctx, SCALE, drop)
 
 
 @pytest.mark.parametrize("order,fluid,formulation,donor", [

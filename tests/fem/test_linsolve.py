@@ -158,18 +158,6 @@ def test_pardiso_missing_names_the_optional_extra(monkeypatch):
         get_linear_solver("pardiso")
 
 
-@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
-def test_pardiso_factorizes_every_call():
-    """A second matrix with the same pattern gets its own factorization (no stale reuse)."""
-    solve = get_linear_solver("pardiso")
-    K1 = _convection_diffusion_2d(12)
-    K2 = (K1 + sp.eye(K1.shape[0], format="csr")).tocsr()
-    r = np.ones(K1.shape[0])
-    for K in (K1, K2, K1):
-        assert _relative_residual(K, solve(K, r), r) <= 1e-12
-    assert solve.factorizations == 3
-
-
 # ------------------------------------------------------------------ exact rewrites
 
 def test_known_rows_are_the_rows_with_only_a_diagonal():
@@ -285,11 +273,14 @@ def test_pardiso_matrix_type_follows_the_matrix():
 
 
 @pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
-def test_pardiso_reuses_the_analysis_only_for_an_unchanged_pattern():
+@pytest.mark.parametrize("matrix", [_laplacian_2d, _convection_diffusion_2d],
+                         ids=["symmetric", "nonsymmetric"])
+def test_pardiso_reuses_the_analysis_only_for_an_unchanged_pattern(matrix):
     """A second matrix with the same pattern gets its own factorization (no stale reuse)
-    on the kept analysis; a new pattern is analysed anew; with reuse off, every call."""
+    on the kept analysis, for Cholesky and LU; a new pattern is analysed anew; with reuse
+    off, every call."""
     solve = get_linear_solver("pardiso")
-    K1 = _laplacian_2d(12)
+    K1 = matrix(12)
     K2 = (K1 + sp.eye(K1.shape[0], format="csr")).tocsr()
     r = np.ones(K1.shape[0])
     for K in (K1, K2, K1):
