@@ -229,9 +229,11 @@ class StudyResult:
 
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+        import matplotlib.ticker
 
         x = self.sizes()
-        fig, ax = plt.subplots(figsize=(5.5, 4.2))
+        many = len(self.levels[0].errors) > 2        # the legend then goes beside the axes
+        fig, ax = plt.subplots(figsize=(8.0 if many else 5.5, 4.2))
         for norm in self.levels[0].errors:
             e = np.array([lv.errors[norm] for lv in self.levels])
             p_obs = self.observed_order.get(norm, fitted_order(x, e))
@@ -242,9 +244,15 @@ class StudyResult:
                 ax.loglog(x, e[-1] * (x / x[-1]) ** p, "--", color=line.get_color(), lw=0.8,
                           label=f"slope {p:g}")
         ax.set_xlabel("dt" if self.refine == "dt" else "h")
+        # one labelled tick per level (the default minor labels 3x10^-2, 4x10^-2 collide)
+        ax.set_xticks(x, [f"{v:.3g}" for v in x])
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
         ax.set_ylabel("error")
         ax.set_title(self.study, fontsize=9)
-        ax.legend(fontsize=7)
+        if many:
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        else:
+            ax.legend(fontsize=7)
         ax.grid(True, which="both", lw=0.3)
         fig.tight_layout()
         save_figure_atomic(fig, path)
