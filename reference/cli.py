@@ -1,17 +1,153 @@
 """The ``growthref`` command line.
 
+    growthref --version
     growthref equations                 every implemented equation, its label, module, function
     growthref converge --list           the registered convergence studies
-    growthref converge STUDY [--quick] [--json PATH] [--plot PATH]
-    growthref crosscheck fipy [--json PATH] [--plot PATH]
-    growthref run SCENE [--quick] [--json PATH] [--csv PATH] [--plot PATH]
+    growthref converge STUDY [--quick] [--json PATH|-] [--plot PATH] [--quiet]
+    growthref crosscheck fipy [--quick] [--json PATH|-] [--plot PATH]
+    growthref run SCENE [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
+
+Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
+2 usage or bad input (unknown name, bad option, an output path that cannot be written,
+checked before anything is computed); 3 a solver or runtime failure during the run.
+Plots are PNG, PDF or SVG by extension; ``--json -`` writes the record to standard output
+and everything else to standard error. Progress goes to standard error (``--quiet``: none).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
+import tempfile
+
+EXIT_OK = 0
+EXIT_FAILED = 1      # ran, and failed its criteria
+EXIT_USAGE = 2       # usage or bad input
+EXIT_RUNTIME = 3     # a solver or runtime failure during the run
+
+PLOT_EXTENSIONS = (".png", ".pdf", ".svg")   # = verification.convergence.PLOT_FORMATS
+
+
+class UsageError(Exception):
+    """Bad input on the command line (exit code 2)."""
+
+
+def _version() -> str:
+    from reference import __version__
+
+    line = f"growthref {__version__}"
+    try:
+        from verification.provenance import running_revision
+
+        rev = running_revision()
+    except Exception:                        # the version must print whatever else fails
+        return line
+    if rev["git_revision"]:
+        line += f" (git {rev['git_revision'][:12]}{', modified' if rev['git_dirty'] else ''})"
+    return line
+
+
+class _VersionAction(argparse.Action):
+    def __init__(self, option_strings, dest, **kwargs):
+        super().__init__(option_strings, dest, nargs=0, help="print the version and exit")
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(_version())
+        parser.exit(EXIT_OK)
+
+
+# ----------------------------------------------------------------- output paths
+
+
+def _nearest_existing(directory: str) -> str:
+    while not os.path.exists(directory):
+        parent = os.path.dirname(directory)
+        if parent == directory:
+            break
+        directory = parent
+    return directory
+
+
+def _check_directory_writable(directory: str, option: str, path: str) -> None:
+    """``directory`` (created on write if missing) can be written."""
+    base = _nearest_existing(os.path.abspath(directory))
+    if not os.path.isdir(base):
+        raise UsageError(f"{option} {path}: {base} is not a directory")
+    try:                                     # a probe: permissions, read-only mounts
+        with tempfile.TemporaryFile(dir=base):
+            pass
+    except OSError as exc:
+        raise UsageError(f"{option} {path}: cannot write to the directory {base} "
+                         f"({exc.strerror or exc})") from None
+
+
+def check_output_file(path: str | None, option: str, *, extensions=None,
+                      stdout: bool = False) -> None:
+    """Raise :class:`UsageError` naming ``path`` unless a file can be written there:
+    not a directory, its directory writable (or creatable), its extension among
+    ``extensions``; ``-`` (standard output) only where ``stdout``."""
+    if path is None:
+        return
+    if path == "-":
+        if stdout:
+            return
+        raise UsageError(f"{option} -: only --json can write to standard output")
+    if not path or path.endswith(os.sep) or os.path.isdir(path):
+        raise UsageError(f"{option} {path}: is a directory, not a file")
+    if extensions is not None:
+        ext = os.path.splitext(path)[1].lower()
+        if ext not in extensions:
+            raise UsageError(f"{option} {path}: unknown format {ext or '(no extension)'!r}; "
+                             f"the format follows the extension: {', '.join(extensions)}")
+    _check_directory_writable(os.path.dirname(os.path.abspath(path)), option, path)
+
+
+def check_output_dir(path: str | None, option: str) -> None:
+    """Raise :class:`UsageError` naming ``path`` unless it is (or can be made) a writable
+    directory."""
+    if path is None:
+        return
+    if os.path.exists(path) and not os.path.isdir(path):
+        raise UsageError(f"{option} {path}: exists and is not a directory")
+    _check_directory_writable(path, option, path)
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    check_output_file(getattr(args, "json", None), "--json", stdout=True)
+    check_output_file(getattr(args, "plot", None), "--plot", extensions=PLOT_EXTENSIONS)
+    check_output_file(getattr(args, "csv", None), "--csv")
+    check_output_dir(getattr(args, "out", None), "--out")
+    paths = [(o, os.path.abspath(p)) for o in ("json", "plot", "csv")
+             if (p := getattr(args, o, None)) not in (None, "-")]
+    seen: dict[str, str] = {}
+    for option, p in paths:
+        if p in seen:
+            raise UsageError(f"--{seen[p]} and --{option} name the same file {p}")
+        seen[p] = option
+
+
+@contextlib.contextmanager
+def _record_streams(json_path: str | None):
+    """With ``--json -``: the record to standard output, every other line to standard
+    error."""
+    if json_path != "-":
+        yield
+        return
+    from verification.convergence import records_to
+
+    with records_to(sys.stdout), contextlib.redirect_stdout(sys.stderr):
+        yield
+
+
+def _wrote(path: str) -> None:
+    if path != "-":
+        print(f"wrote {path}")
+
+
+# ----------------------------------------------------------------- commands
 
 
 def _cmd_equations(args: argparse.Namespace) -> int:
@@ -28,45 +164,79 @@ def _cmd_equations(args: argparse.Namespace) -> int:
     n_dep = sum(e.departs for e in eqs)
     print(f"\n{len(eqs)} equations; {n_dep} depart from the printed form "
           "(see docs/interpretation.md)")
-    return 0
+    return EXIT_OK
+
+
+class _LevelProgress:
+    """Each completed level of a study on standard error: a tqdm counter (on a terminal)
+    and the level's table row, so a killed run shows how far it got."""
+
+    def __init__(self, study: str, quiet: bool):
+        from tqdm import tqdm
+
+        self.quiet, self.norms, self.n = quiet, None, 0
+        self.bar = tqdm(desc=study, unit="level", file=sys.stderr, leave=False,
+                        disable=True if quiet else None)
+
+    def __call__(self, level) -> None:
+        from verification.convergence import level_header, level_row
+
+        if self.quiet:
+            return
+        if self.norms is None:
+            self.norms = list(level.errors)
+            self.bar.write(level_header(self.norms), file=sys.stderr)
+        self.bar.write(level_row(self.n, level, self.norms), file=sys.stderr)
+        self.n += 1
+        self.bar.update()
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def _cmd_converge(args: argparse.Namespace) -> int:
     from verification.convergence import load_studies
 
+    if not args.list and args.study:
+        _check_outputs(args)
     studies = load_studies()
     if args.list or not args.study:
         for s in studies.values():
             print(f"{s.name:<40} {s.equation:<28} {s.description}")
-        return 0
+        return EXIT_OK
     if args.study not in studies:
-        print(f"growthref: unknown study {args.study!r}; `growthref converge --list` lists them",
-              file=sys.stderr)
-        return 2
-    from verification.provenance import provenance, readings_in_force
+        raise UsageError(f"unknown study {args.study!r}; `growthref converge --list` lists them")
+    from verification.convergence import observe_levels
+    from verification.provenance import provenance, readings_in_force, running_revision
 
-    result = studies[args.study].run(args.quick)
-    record = provenance(study=args.study, quick=args.quick)
-    record.update(result.provenance or {})
-    record.setdefault("readings_in_force", readings_in_force())
-    result.provenance = record
-    print(result.table())
-    if args.json:
-        result.write_json(args.json)
-        print(f"wrote {args.json}")
-    if args.plot:
-        result.plot(args.plot)
-        print(f"wrote {args.plot}")
-    return 0 if result.passed else 1
+    running_revision()                       # the revision of the code as the run starts
+    progress = _LevelProgress(args.study, args.quiet)
+    try:
+        with _record_streams(args.json), observe_levels(progress):
+            result = studies[args.study].run(args.quick)
+            progress.close()
+            record = provenance(study=args.study, quick=args.quick)
+            record.update(result.provenance or {})
+            record.setdefault("readings_in_force", readings_in_force())
+            result.provenance = record
+            print(result.table())
+            if args.json:
+                result.write_json(args.json)
+                _wrote(args.json)
+            if args.plot:
+                result.plot(args.plot)
+                _wrote(args.plot)
+    finally:
+        progress.close()
+    return EXIT_OK if result.passed else EXIT_FAILED
 
 
 def _cmd_crosscheck(args: argparse.Namespace) -> int:
-    if args.target != "fipy":
-        print(f"growthref: unknown cross-check {args.target!r} (only 'fipy')", file=sys.stderr)
-        return 2
+    _check_outputs(args)
     from verification.fipy_crosscheck import main as crosscheck_main
 
-    return crosscheck_main(json_path=args.json, plot_path=args.plot, quick=args.quick)
+    with _record_streams(args.json):
+        return crosscheck_main(json_path=args.json, plot_path=args.plot, quick=args.quick)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -75,56 +245,101 @@ def _cmd_run(args: argparse.Namespace) -> int:
     from verification.scenes import SCENES
 
     if args.scene not in SCENES:
-        print(f"growthref: unknown scene {args.scene!r}; known: {', '.join(sorted(SCENES))}",
-              file=sys.stderr)
-        return 2
+        raise UsageError(f"unknown scene {args.scene!r}; known: {', '.join(sorted(SCENES))}")
+    params = inspect.signature(SCENES[args.scene]).parameters
     kwargs = dict(json_path=args.json, csv_path=args.csv, plot_path=args.plot, quick=args.quick)
     if args.out is not None:
-        if "out_dir" not in inspect.signature(SCENES[args.scene]).parameters:
+        if "out_dir" not in params:
             takes = sorted(n for n, f in SCENES.items()
                            if "out_dir" in inspect.signature(f).parameters)
-            print(f"growthref: scene {args.scene!r} does not take --out; use --json, --csv "
-                  f"and --plot (--out: {', '.join(takes)})", file=sys.stderr)
-            return 2
+            raise UsageError(f"scene {args.scene!r} does not take --out; use --json, --csv "
+                             f"and --plot (--out: {', '.join(takes)})")
         kwargs["out_dir"] = args.out
-    return SCENES[args.scene](**kwargs)
+    if "progress" in params:
+        kwargs["progress"] = not args.quiet
+    _check_outputs(args)
+    with _record_streams(args.json):
+        return SCENES[args.scene](**kwargs)
 
 
-def main(argv: list[str] | None = None) -> int:
+# ----------------------------------------------------------------- entry point
+
+
+def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="growthref", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action=_VersionAction)
+    parser.add_argument("--traceback", action="store_true",
+                        help="on a runtime failure, show the full traceback")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("equations", help="list every implemented equation")
     p.set_defaults(func=_cmd_equations)
 
+    json_help = "write the JSON record to PATH ('-': standard output)"
+    plot_help = f"write the plot to PATH ({', '.join(PLOT_EXTENSIONS)}: format by extension)"
     p = sub.add_parser("converge", help="run a convergence study")
     p.add_argument("study", nargs="?")
-    p.add_argument("--list", action="store_true")
+    p.add_argument("--list", action="store_true", help="list the studies")
     p.add_argument("--quick", action="store_true", help="fewer, coarser levels")
-    p.add_argument("--json")
-    p.add_argument("--plot")
+    p.add_argument("--json", metavar="PATH", help=json_help)
+    p.add_argument("--plot", metavar="PATH", help=plot_help)
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_converge)
 
     p = sub.add_parser("crosscheck", help="cross-check against another code")
     p.add_argument("target", choices=["fipy"])
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--json")
-    p.add_argument("--plot")
+    p.add_argument("--json", metavar="PATH", help=json_help)
+    p.add_argument("--plot", metavar="PATH", help=plot_help)
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_crosscheck)
 
     p = sub.add_parser("run", help="run a scene")
     p.add_argument("scene")
     p.add_argument("--quick", action="store_true")
-    p.add_argument("--json")
-    p.add_argument("--csv")
-    p.add_argument("--plot")
+    p.add_argument("--json", metavar="PATH", help=json_help)
+    p.add_argument("--csv", metavar="PATH")
+    p.add_argument("--plot", metavar="PATH", help=plot_help)
     p.add_argument("--out", metavar="DIR",
                    help="write DIR/summary.json, DIR/history.csv and a PNG (scenes that take it)")
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_run)
+    return parser
 
-    args = parser.parse_args(argv)
-    return args.func(args)
+
+def _what(args: argparse.Namespace) -> str:
+    target = getattr(args, "study", None) or getattr(args, "target", None) or \
+        getattr(args, "scene", None)
+    return f"{args.command} {target}" if target else args.command
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Run the command line; returns the exit code (module docstring)."""
+    parser = _parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:                # --help, --version, usage errors (argparse: 2)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    try:
+        return args.func(args)
+    except UsageError as exc:
+        print(f"growthref: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except BrokenPipeError:                  # e.g. `growthref converge --list | head`
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_OK
+    except KeyboardInterrupt:
+        print(f"growthref: {_what(args)} interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if args.traceback:
+            raise
+        msg = (str(exc).strip().splitlines() or [""])[0]
+        print(f"growthref: {_what(args)} failed: {type(exc).__name__}"
+              f"{': ' + msg if msg else ''} (--traceback for details)", file=sys.stderr)
+        return EXIT_RUNTIME
 
 
 if __name__ == "__main__":

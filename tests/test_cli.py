@@ -1,9 +1,17 @@
-"""The command line: every subcommand answers, bad input gives a clear message."""
+"""The command line: every subcommand answers, the exit codes (0 passed, 1 failed its
+criteria, 2 usage or bad input, 3 runtime failure), output paths checked before any
+computation, ``--json -``, plot formats, progress, ``--version``."""
 
+import json
+import os
 import subprocess
 import sys
 
-from reference.cli import main
+import pytest
+
+from reference import __version__
+from reference.cli import EXIT_FAILED, EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, main
+from verification.convergence import STUDIES, Level, Study, StudyResult, load_studies
 
 
 def test_equations_lists_labels(capsys):
@@ -28,3 +36,164 @@ def test_python_dash_m_reference():
     out = subprocess.run([sys.executable, "-m", "reference", "--help"], capture_output=True,
                          text=True, timeout=60)
     assert out.returncode == 0 and "growthref" in out.stdout
+
+
+# ----------------------------------------------------------------- the contract
+
+H = (0.5, 0.25, 0.125)
+
+
+def _result(name: str, expected: float) -> StudyResult:
+    levels = [Level(h=h, dt=None, dofs=int(4 / h), errors={"L2": h**2}, wall_s=0.0) for h in H]
+    return StudyResult(study=name, equation="test", levels=levels,
+                       expected_order={"L2": expected}, tolerance={"L2": 0.1},
+                       finest_cap={"L2": 1.0})
+
+
+@pytest.fixture
+def fake_studies(monkeypatch):
+    """Three registered studies that compute nothing: one meets its order (2), one does
+    not (expects 3), one raises after two levels; ``calls`` records which ran."""
+    load_studies()
+    calls = []
+
+    def passing(quick):
+        calls.append("pass")
+        return _result("fake-pass", 2.0)
+
+    def failing(quick):
+        calls.append("fail")
+        return _result("fake-fail", 3.0)
+
+    def crashing(quick):
+        calls.append("crash")
+        for h in H[:2]:
+            Level(h=h, dt=None, dofs=1, errors={"L2": h}, wall_s=0.0)
+        raise RuntimeError("Newton did not converge at level 2\nsecond line")
+
+    for name, fn in (("fake-pass", passing), ("fake-fail", failing), ("fake-crash", crashing)):
+        monkeypatch.setitem(STUDIES, name, Study(name, "test", fn, "a test study"))
+    return calls
+
+
+def test_version(capsys):
+    assert main(["--version"]) == EXIT_OK
+    assert capsys.readouterr().out.startswith(f"growthref {__version__}")
+    out = subprocess.run([sys.executable, "-m", "reference", "--version"], capture_output=True,
+                         text=True, timeout=60)
+    assert out.returncode == 0 and out.stdout.startswith(f"growthref {__version__}")
+
+
+def test_exit_codes_0_1_3(fake_studies, tmp_path, capsys):
+    assert main(["converge", "fake-pass", "--quiet"]) == EXIT_OK
+    assert main(["converge", "fake-fail", "--quiet"]) == EXIT_FAILED
+    capsys.readouterr()
+    assert main(["converge", "fake-crash", "--quiet"]) == EXIT_RUNTIME
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["growthref: converge fake-crash failed: RuntimeError: Newton did not "
+                   "converge at level 2 (--traceback for details)"]
+    with pytest.raises(RuntimeError):
+        main(["--traceback", "converge", "fake-crash", "--quiet"])
+
+
+@pytest.mark.parametrize("argv", [["converge", "no-such"], ["run", "no-such"],
+                                  ["converge", "fake-pass", "--bogus"], ["frobnicate"],
+                                  ["run", "uniaxial", "--out", "d"]])
+def test_exit_code_2_for_usage(argv, fake_studies, capsys):
+    assert main(argv) == EXIT_USAGE
+    assert capsys.readouterr().err.strip()
+    assert not fake_studies
+
+
+def _bad_paths(tmp_path):
+    (tmp_path / "a_file").write_text("x")
+    (tmp_path / "a_dir").mkdir()
+    return [(["--json", str(tmp_path / "a_dir")], "a_dir"),
+            (["--plot", str(tmp_path / "a_dir")], "a_dir"),
+            (["--plot", str(tmp_path / "plot.jpg")], "plot.jpg"),
+            (["--plot", str(tmp_path / "plot")], "plot"),
+            (["--plot", "-"], "-"),
+            (["--json", str(tmp_path / "a_file" / "r.json")], "a_file"),
+            (["--json", str(tmp_path / "same.png"), "--plot", str(tmp_path / "same.png")],
+             "same.png")]
+
+
+def test_bad_output_paths_exit_2_before_computing(fake_studies, tmp_path, capsys):
+    for options, culprit in _bad_paths(tmp_path):
+        assert main(["converge", "fake-pass", *options]) == EXIT_USAGE, options
+        err = capsys.readouterr().err
+        assert culprit in err and "Traceback" not in err, (options, err)
+    assert not fake_studies                              # nothing ran
+    # negative control: good paths pass the same checks (a missing directory is made)
+    good = ["--json", str(tmp_path / "new" / "r.json"), "--plot", str(tmp_path / "r.svg")]
+    assert main(["converge", "fake-pass", "--quiet", *good]) == EXIT_OK
+    assert fake_studies == ["pass"]
+
+
+@pytest.mark.skipif(os.geteuid() == 0 if hasattr(os, "geteuid") else True,
+                    reason="root writes to any directory")
+def test_unwritable_directory_exits_2(fake_studies, tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir(mode=0o500)
+    try:
+        assert main(["converge", "fake-pass", "--json", str(locked / "r.json")]) == EXIT_USAGE
+    finally:
+        locked.chmod(0o700)
+    assert "cannot write" in capsys.readouterr().err and not fake_studies
+
+
+@pytest.mark.skipif(not os.path.isdir("/proc/self"), reason="needs Linux /proc")
+def test_unwritable_filesystem_exits_2(fake_studies, capsys):
+    assert main(["converge", "fake-pass", "--json", "/proc/growthref/r.json"]) == EXIT_USAGE
+    assert "/proc/growthref/r.json" in capsys.readouterr().err and not fake_studies
+
+
+def test_json_to_stdout_and_plot_formats(fake_studies, tmp_path, capsys):
+    magic = {".png": b"\x89PNG", ".pdf": b"%PDF", ".svg": b"<?xml"}
+    for ext, head in magic.items():
+        plot = tmp_path / f"plot{ext}"
+        assert main(["converge", "fake-pass", "--quiet", "--json", "-",
+                     "--plot", str(plot)]) == EXIT_OK
+        cap = capsys.readouterr()
+        record = json.loads(cap.out)                     # stdout holds the record alone
+        assert record["study"] == "fake-pass" and record["passed"] is True
+        assert "git_revision" in record["provenance"]
+        assert "observed" in cap.err                     # the table went to stderr
+        assert plot.read_bytes().startswith(head), ext
+
+
+def test_progress_rows_as_levels_complete_and_quiet(fake_studies, capsys):
+    assert main(["converge", "fake-crash"]) == EXIT_RUNTIME
+    err = capsys.readouterr().err
+    rows = [line.split()[0] for line in err.splitlines() if line[:3].strip().isdigit()]
+    assert rows == ["0", "1"], err                       # a failed run shows how far it got
+    assert main(["converge", "fake-crash", "--quiet"]) == EXIT_RUNTIME
+    err = capsys.readouterr().err
+    assert not [line for line in err.splitlines() if line[:3].strip().isdigit()]
+
+
+def test_a_real_study_end_to_end(tmp_path, capsys):
+    path = tmp_path / "out" / "collagen.json"
+    assert main(["converge", "collagen-time-bdf2", "--quick", "--json", str(path)]) == EXIT_OK
+    cap = capsys.readouterr()
+    assert "passed: True" in cap.out and f"wrote {path}" in cap.out
+    rec = json.loads(path.read_text())
+    assert rec["provenance"]["dependencies"]["numpy"]
+    assert oct(path.stat().st_mode & 0o777) == oct(0o666 & ~_umask())
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
+def test_run_uniaxial_prints_a_summary_and_files_the_rest(tmp_path, capsys):
+    j, c = tmp_path / "u.json", tmp_path / "u.csv"
+    assert main(["run", "uniaxial", "--quick", "--quiet", "--json", str(j),
+                 "--csv", str(c)]) == EXIT_OK
+    out = capsys.readouterr().out.strip().splitlines()
+    assert len(out) <= 20 and "PASS" in out[-3]
+    rows = c.read_text().splitlines()
+    assert sum("fe-" in r for r in rows) >= 20          # every FE point is in the CSV
+    assert json.loads(j.read_text())["results"][0]["fe"]

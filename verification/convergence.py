@@ -10,15 +10,20 @@
 - :func:`interpolant_caps` and :func:`truncation_caps`: a-priori caps on a study's
   finest-level error, computed from the exact solution (never from a measured error).
 - :func:`register_study` / :data:`STUDIES`: the registry the CLI lists.
+- :func:`observe_levels`: a callback for each :class:`Level` as a study completes it (the
+  CLI's progress); :func:`records_to`: where ``write_json_atomic("-")`` writes.
 
 Expected orders are data: ``StudyResult.expected_order = {"L2": 2.0, "H1": 1.0}``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
-from collections.abc import Callable, Mapping
+import os
+import sys
+from collections.abc import Callable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -132,6 +137,42 @@ class Level:
     errors: dict[str, float]
     wall_s: float
 
+    def __post_init__(self) -> None:
+        for callback in _LEVEL_OBSERVERS:
+            callback(self)
+
+
+_LEVEL_OBSERVERS: list[Callable[[Level], None]] = []
+
+
+@contextlib.contextmanager
+def observe_levels(callback: Callable[[Level], None]) -> Iterator[None]:
+    """Within the block, ``callback(level)`` is called for every :class:`Level` created,
+    i.e. as a study completes each level (studies build their levels in order)."""
+    _LEVEL_OBSERVERS.append(callback)
+    try:
+        yield
+    finally:
+        _LEVEL_OBSERVERS.remove(callback)
+
+
+def level_header(norms) -> str:
+    """The column header of a study table for the error norms ``norms``."""
+    return f"{'lvl':>3} {'h':>10} {'dt':>10} {'dofs':>8} " + " ".join(
+        f"{n:>11} {'rate':>6}" for n in norms) + f" {'wall_s':>8}"
+
+
+def level_row(i: int, lv: Level, norms, rates: Mapping[str, float] | None = None) -> str:
+    """Row ``i`` of a study table; ``rates[norm]`` the observed order from level i - 1
+    (blank when None)."""
+    dt = "-" if lv.dt is None else f"{lv.dt:.3e}"
+    cells = []
+    for n in norms:
+        r = f"{rates[n]:6.2f}" if rates is not None and n in rates else f"{'':>6}"
+        cells.append(f"{lv.errors[n]:11.4e} {r}")
+    return (f"{i:>3} {lv.h:10.3e} {dt:>10} {lv.dofs:>8} " + " ".join(cells)
+            + f" {lv.wall_s:8.3f}")
+
 
 @dataclass
 class StudyResult:
@@ -191,18 +232,11 @@ class StudyResult:
     def table(self) -> str:
         """The level / h / dt / dofs / errors / rates table, then fitted and expected orders."""
         norms = list(self.levels[0].errors)
-        head = f"{'lvl':>3} {'h':>10} {'dt':>10} {'dofs':>8} " + " ".join(
-            f"{n:>11} {'rate':>6}" for n in norms) + f" {'wall_s':>8}"
-        lines = [f"study {self.study}: {self.equation}", head]
+        lines = [f"study {self.study}: {self.equation}", level_header(norms)]
         rates = {n: self.rates(n) if len(self.levels) > 1 else [] for n in norms}
         for i, lv in enumerate(self.levels):
-            dt = "-" if lv.dt is None else f"{lv.dt:.3e}"
-            cells = []
-            for n in norms:
-                r = f"{rates[n][i - 1]:6.2f}" if i > 0 else f"{'':>6}"
-                cells.append(f"{lv.errors[n]:11.4e} {r}")
-            lines.append(f"{i:>3} {lv.h:10.3e} {dt:>10} {lv.dofs:>8} " + " ".join(cells)
-                         + f" {lv.wall_s:8.3f}")
+            lines.append(level_row(i, lv, norms,
+                                   {n: rates[n][i - 1] for n in norms} if i > 0 else None))
         for n, p in self.observed_order.items():
             lines.append(f"  {n}: observed {p:.3f}, expected {self.expected_order[n]:.2f} "
                          f"+- {self.tolerance.get(n, 0.2):.2f}, finest {self.finest_error(n):.3e}"
@@ -224,7 +258,8 @@ class StudyResult:
         write_json_atomic(path, self.to_json())
 
     def plot(self, path: str) -> None:
-        """Log-log error against h (or dt) with reference slopes, written as PNG."""
+        """Log-log error against h (or dt) with reference slopes (PNG, PDF or SVG by the
+        extension of ``path``)."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -259,16 +294,49 @@ class StudyResult:
         plt.close(fig)
 
 
+_RECORD_STREAMS: list = []
+
+PLOT_FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
+"""Plot formats by file extension."""
+
+
+@contextlib.contextmanager
+def records_to(stream) -> Iterator[None]:
+    """Within the block, ``write_json_atomic("-", data)`` writes to ``stream`` (default:
+    the ``sys.stdout`` of the moment), so a caller can send everything else elsewhere."""
+    _RECORD_STREAMS.append(stream)
+    try:
+        yield
+    finally:
+        _RECORD_STREAMS.pop()
+
+
 def write_json_atomic(path: str, data) -> None:
-    """Write ``data`` as JSON to ``path`` whole or not at all (temp file + rename)."""
+    """Write ``data`` as JSON to ``path`` whole or not at all (temp file + rename);
+    ``path == "-"``: to standard output (see :func:`records_to`)."""
+    if path == "-":
+        stream = _RECORD_STREAMS[-1] if _RECORD_STREAMS else sys.stdout
+        stream.write(json.dumps(data, indent=2, default=_json_default) + "\n")
+        stream.flush()
+        return
     with atomic_path(path) as tmp, open(tmp, "w") as fh:
         json.dump(data, fh, indent=2, default=_json_default)
 
 
+def plot_format(path: str) -> str:
+    """The matplotlib format of a plot path, from its extension (.png, .pdf, .svg)."""
+    ext = os.path.splitext(str(path))[1].lower()
+    if ext not in PLOT_FORMATS:
+        raise ValueError(f"unknown plot format {ext or '(none)'!r} of {path}: "
+                         f"use {', '.join(PLOT_FORMATS)}")
+    return PLOT_FORMATS[ext]
+
+
 def save_figure_atomic(fig, path: str) -> None:
-    """Save a matplotlib figure whole or not at all."""
-    with atomic_path(path, suffix=".png") as tmp:
-        fig.savefig(tmp, dpi=120, format="png")
+    """Save a matplotlib figure whole or not at all, in the format of its extension."""
+    fmt = plot_format(path)
+    with atomic_path(path, suffix=f".{fmt}") as tmp:
+        fig.savefig(tmp, dpi=120, format=fmt)
 
 
 def _json_default(obj):

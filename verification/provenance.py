@@ -1,26 +1,88 @@
-"""Provenance recorded with every output: version, git revision, parameters, readings."""
+"""Provenance recorded with every output: version, source revision, dependencies, readings.
+
+The revision is that of the code that runs: the git checkout that holds the imported
+``reference`` package's own files (not the working directory's repository), with a flag
+for uncommitted changes to the code. An installed copy (a wheel in site-packages, even
+inside a checkout's virtual environment) is not a checkout of itself: its revision is
+``None``.
+"""
 
 from __future__ import annotations
 
 import dataclasses
 import datetime
+import functools
 import platform
 import subprocess
+from importlib import metadata
 from pathlib import Path
+
+# distributions whose versions can change the numbers (solvers, quadrature, meshes, FiPy)
+DEPENDENCIES = ("numpy", "scipy", "sympy", "scikit-fem", "meshio", "fipy", "pyamg",
+                "matplotlib", "pypardiso", "mkl")
+# what a dirty flag looks at: the code, not outputs or notes lying in the tree
+CODE_PATHS = ("reference", "mms", "verification", "pyproject.toml")
+
+
+def _git(directory: Path, *args: str) -> str | None:
+    """``git -C directory args`` stdout, or None when git fails or is missing."""
+    try:
+        out = subprocess.run(["git", "-C", str(directory), *args], capture_output=True,
+                             text=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return out.stdout if out.returncode == 0 else None
+
+
+def source_revision(package_dir: Path | str | None = None) -> dict:
+    """The git revision of the source tree ``package_dir`` (default: the imported
+    ``reference`` package's directory) belongs to.
+
+    Returns ``{"git_revision": sha or None, "git_dirty": bool or None, "source_dir": str}``:
+    None when the package's ``__init__.py`` is not a file tracked by a git checkout (an
+    installed copy, or git missing). ``git_dirty`` is True when the checkout has uncommitted
+    changes, tracked or untracked, under :data:`CODE_PATHS`.
+    """
+    if package_dir is None:
+        import reference
+
+        package_dir = Path(reference.__file__).resolve().parent
+    package_dir = Path(package_dir).resolve()
+    out = {"git_revision": None, "git_dirty": None, "source_dir": str(package_dir.parent)}
+    # the package's own file must be tracked: a copy in a checkout's .venv is not the code
+    if _git(package_dir, "ls-files", "--error-unmatch", "__init__.py") is None:
+        return out
+    head = _git(package_dir, "rev-parse", "HEAD")
+    top = _git(package_dir, "rev-parse", "--show-toplevel")
+    if not head or not top:
+        return out
+    status = _git(Path(top.strip()), "status", "--porcelain", "--", *CODE_PATHS)
+    out.update(git_revision=head.strip(),
+               git_dirty=None if status is None else bool(status.strip()))
+    return out
+
+
+@functools.cache
+def running_revision() -> dict:
+    """:func:`source_revision` of the running code, taken once per process (call it before
+    a long run so that an edit made while it runs is not attributed to it)."""
+    return source_revision()
 
 
 def git_revision() -> str | None:
-    """The git revision of the source tree if it is a checkout, else of the working
-    directory's checkout (an installed package run from its clone), else None."""
-    for root in (Path(__file__).resolve().parents[1], Path.cwd()):
+    """The git revision of the running code (:func:`running_revision`), or None."""
+    return running_revision()["git_revision"]
+
+
+def dependency_versions(names=DEPENDENCIES) -> dict[str, str | None]:
+    """Installed versions of ``names`` (distribution names), None when absent."""
+    out: dict[str, str | None] = {}
+    for name in names:
         try:
-            out = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"],
-                                 capture_output=True, text=True, timeout=5)
-        except (OSError, subprocess.TimeoutExpired):
-            continue
-        if out.returncode == 0 and out.stdout.strip():
-            return out.stdout.strip()
-    return None
+            out[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            out[name] = None
+    return out
 
 
 def readings_in_force() -> dict[str, list[str]]:
@@ -37,20 +99,20 @@ def readings_in_force() -> dict[str, list[str]]:
 
 
 def provenance(**extra) -> dict:
-    """A provenance record: package version, revision, platform, time, and ``extra``
-    (parameters as dataclasses are converted to dicts)."""
-    import numpy
-    import scipy
-
+    """A provenance record: package version, source revision and dirty flag, Python,
+    platform, dependency versions, time, and ``extra`` (dataclasses become dicts)."""
     from reference import __version__
 
+    deps = dependency_versions()
     rec = {
         "package": "growthref",
         "version": __version__,
-        "git_revision": git_revision(),
+        **running_revision(),
         "python": platform.python_version(),
-        "numpy": numpy.__version__,
-        "scipy": scipy.__version__,
+        "platform": platform.platform(),
+        "numpy": deps["numpy"],
+        "scipy": deps["scipy"],
+        "dependencies": deps,
         "created_utc": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
     for k, v in extra.items():

@@ -87,31 +87,6 @@ def equation_table() -> str:
     return "\n".join(rows)
 
 
-API_BEGIN = "<!-- api:begin (generated from docs/api-*.md by `python -m verification.register`) -->"
-API_END = "<!-- api:end -->"
-API_DOCS = ("api-fluid.md", "api-solute.md", "api-mechanics.md")
-
-
-def api_sections() -> str:
-    """The README's Python API sections: docs/api-*.md (whose examples the tests run),
-    headings moved one level down."""
-    parts = []
-    for name in API_DOCS:
-        path = ROOT / "docs" / name
-        if path.exists():
-            lines, fenced = [], False
-            for line in path.read_text().strip().splitlines():
-                if line.startswith("```"):
-                    fenced = not fenced
-                elif not fenced and re.match(r"#+ ", line):
-                    hashes, rest = line.split(" ", 1)
-                    line = "#" * max(3, len(hashes) + 1) + " " + rest
-                lines.append(line)
-            text = "\n".join(lines)
-            parts.append(f"<!-- from docs/{name} -->\n{text}")
-    return "\n\n".join(parts)
-
-
 def _replace_block(text: str, begin: str, end: str, body: str) -> str:
     if begin not in text or end not in text:
         raise ValueError(f"README.md lacks the markers {begin!r} ... {end!r}")
@@ -121,9 +96,8 @@ def _replace_block(text: str, begin: str, end: str, body: str) -> str:
 
 
 def readme_with_table(text: str) -> str:
-    """``text`` with the generated blocks (equation table, API sections) made current."""
-    text = _replace_block(text, TABLE_BEGIN, TABLE_END, equation_table())
-    return _replace_block(text, API_BEGIN, API_END, api_sections())
+    """``text`` with the generated equation table made current."""
+    return _replace_block(text, TABLE_BEGIN, TABLE_END, equation_table())
 
 
 def update_readme() -> None:

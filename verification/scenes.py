@@ -251,16 +251,24 @@ def _plot(results: list[dict], path: str) -> None:
 
 
 def run_uniaxial(json_path: str | None = None, csv_path: str | None = None,
-                 plot_path: str | None = None, quick: bool = False) -> int:
-    """The ``uniaxial`` scene (module docstring). Returns 0 if every FE point agrees with the
-    semi-analytic curve to ``FE_RTOL``, else 1."""
+                 plot_path: str | None = None, quick: bool = False,
+                 progress: bool = False) -> int:
+    """The ``uniaxial`` scene (module docstring). Prints a summary per case; the
+    point-by-point comparison goes to ``csv_path`` and ``json_path`` (``"-"``: standard
+    output). ``progress``: a tqdm bar over the cases on standard error. Returns 0 if every
+    FE point agrees with the semi-analytic curve to ``FE_RTOL``, else 1."""
+    import sys
+
+    from tqdm import tqdm
+
     n_points = 12 if quick else 40
     fe_every = 4 if quick else 3
     geometries = {"axisymmetric-Q1": ("axisymmetric", 1), "3d-Q1": ("3d", 1)}
     if not quick:
         geometries["axisymmetric-Q2"] = ("axisymmetric", 2)
     results, csv_rows, worst = [], [], 0.0
-    for case in _cases():
+    for case in tqdm(_cases(), desc="uniaxial", unit="case", file=sys.stderr, leave=False,
+                     disable=None if progress else True):
         curve = uniaxial_curve(case, n_points=n_points)
         idx = sorted(set(range(0, n_points, fe_every)) | {n_points - 1})
         stretches = [curve.points[i].stretch for i in idx]
@@ -292,17 +300,18 @@ def run_uniaxial(json_path: str | None = None, csv_path: str | None = None,
                                  "rel_diff_lateral": p["rel_diff_lateral"]})
     growth = _growth_summary(results)
     passed = worst <= FE_RTOL
-    _print_table(results, growth, worst, passed)
+    _print_summary(results, growth, worst, passed)
     if json_path:
         write_json_atomic(json_path, {
             "scene": "uniaxial", "quick": quick, "fe_rtol": FE_RTOL,
             "max_relative_difference": worst, "passed": passed, "growth": growth,
             "results": results,
             "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, readings=READINGS)})
-        print(f"wrote {json_path}")
+        if json_path != "-":
+            print(f"wrote {json_path} (every FE point against the curve)")
     if csv_path:
         _write_csv_atomic(csv_path, csv_rows)
-        print(f"wrote {csv_path}")
+        print(f"wrote {csv_path} ({len(csv_rows)} rows: the curves and every FE point)")
     if plot_path:
         _plot(results, plot_path)
         print(f"wrote {plot_path}")
@@ -331,28 +340,25 @@ def _growth_summary(results: list[dict]) -> dict:
     return out
 
 
-def _print_table(results, growth, worst, passed) -> None:
-    print("Homogeneous uniaxial tension: semi-analytic vs FE (P33 = force / initial area)")
-    print(f"{'case':<28} {'l_test':>8} {'l':>8} {'l_1':>9} {'r/L':>7} {'P33 [Pa]':>12} "
-          f"{'mesh':>16} {'FE P33':>12} {'rel diff':>9}")
+def _print_summary(results, growth, worst, passed) -> None:
+    """A few lines: per case the FE points checked, their worst difference and the
+    near-locking stretch; the growth ratios; the verdict. The points are in the files."""
+    print("Homogeneous uniaxial tension to r/L = 0.99: semi-analytic curve vs FE "
+          "(P33 = force / initial area)")
+    print(f"  {'case':<28} {'FE points':>9} {'max rel diff':>12}   near-locking stretch l "
+          "at r/L = 0.99, 0.999, 0.9999")
     for res in results:
-        sa = {round(r["stretch"], 12): r for r in res["semi_analytic"]}
-        for name, pts in res["fe"].items():
-            for p in pts:
-                r = sa.get(round(p["stretch"], 12))
-                print(f"{res['label']:<28} {r['test_stretch']:8.4f} {p['stretch']:8.4f} "
-                      f"{r['lateral_1']:9.6f} {r['chain_fraction']:7.4f} {r['P33']:12.6g} "
-                      f"{name:>16} {p['P33']:12.6g} {p['rel_diff_P33']:9.2e}")
-    print("\nnear-locking stretch l (from the initial reference) at r/L = 0.99, 0.999, 0.9999:")
-    for res in results:
+        pts = [p for ps in res["fe"].values() for p in ps]
+        diff = max((max(p["rel_diff_P33"], p["rel_diff_lateral"]) for p in pts), default=0.0)
         ls = res["locking_stretch"]
-        print(f"  {res['label']:<28} " + "  ".join(f"{ls[k]:.6f}" for k in ls))
-    print("\ngrowth 500 -> 600 kg/m^3 at equal stretch from the unloaded state:")
+        print(f"  {res['label']:<28} {len(pts):>9} {diff:12.2e}   "
+              + "  ".join(f"{ls[k]:.6f}" for k in ls))
+    print("growth 500 -> 600 kg/m^3 at equal stretch from the unloaded state:")
     for coupling, g in growth.items():
         print(f"  {coupling:<6} P33 ratio {g['P33_ratio_min']:.6f}..{g['P33_ratio_max']:.6f} "
               f"(g^2 = {g['g_squared']:.6f}), sigma33 ratio {g['sigma33_ratio_min']:.6f}.."
               f"{g['sigma33_ratio_max']:.6f}")
-    print(f"\nmax relative FE - semi-analytic difference {worst:.3e} "
+    print(f"max relative FE - semi-analytic difference {worst:.3e} "
           f"({'<=' if passed else '>'} {FE_RTOL:g}): {'PASS' if passed else 'FAIL'}")
 
 
