@@ -13,6 +13,10 @@ import contextlib
 import os
 import tempfile
 
+PARTIAL_PREFIX = ".partial-"
+"""The name prefix of the temporary files: a process killed during a write leaves one, which
+a resumed run recognises and removes (the complete files are never touched)."""
+
 
 def _umask() -> int:
     mask = os.umask(0)
@@ -26,7 +30,7 @@ def atomic_path(path: str, suffix: str = ".tmp"):
     all (its directory is created if missing)."""
     directory = os.path.dirname(os.path.abspath(path))
     os.makedirs(directory, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=directory, suffix=suffix)
+    fd, tmp = tempfile.mkstemp(dir=directory, prefix=PARTIAL_PREFIX, suffix=suffix)
     os.close(fd)
     try:
         yield tmp

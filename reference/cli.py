@@ -5,7 +5,10 @@
     growthref converge --list           the registered convergence studies
     growthref converge STUDY [--quick] [--json PATH|-] [--plot PATH] [--quiet]
     growthref crosscheck fipy [--quick] [--json PATH|-] [--plot PATH]
-    growthref run SCENE [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
+    growthref run --list                the scenes: the paper's examples and checks of the laws
+    growthref run NAME|FILE.toml [--set GROUP.KEY=VALUE ...] [--quick] [--out DIR]
+                  [--resume DIR] [--quiet]
+    growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
 
 Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
@@ -244,8 +247,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
 
     from verification.scenes import SCENES
 
+    if args.list or not args.scene:
+        return _list_scenes(SCENES)
     if args.scene not in SCENES:
-        raise UsageError(f"unknown scene {args.scene!r}; known: {', '.join(sorted(SCENES))}")
+        return _run_scene_file(args)
+    if args.set or args.resume:
+        raise UsageError(f"scene {args.scene!r} takes no --set or --resume (the scene files "
+                         f"of `growthref run --list` do)")
     params = inspect.signature(SCENES[args.scene]).parameters
     kwargs = dict(json_path=args.json, csv_path=args.csv, plot_path=args.plot, quick=args.quick)
     if args.out is not None:
@@ -260,6 +268,67 @@ def _cmd_run(args: argparse.Namespace) -> int:
     _check_outputs(args)
     with _record_streams(args.json):
         return SCENES[args.scene](**kwargs)
+
+
+def _list_scenes(legacy: dict) -> int:
+    from verification.paper_scenes import list_scenes
+
+    rows = list_scenes()
+    w = max(len(r["name"]) for r in rows) + 2
+    print("the paper's examples (scene files; --set, --quick, --out, --resume):")
+    for r in rows:
+        print(f"  {r['name']:<{w}} {r['run_time']:<32} {r['description']}")
+    print("checks of the laws (--quick, --json, --csv, --plot; --out where noted):")
+    for name, f in legacy.items():
+        doc = (f.__doc__ or "").strip().splitlines()
+        print(f"  {name:<{w}} {doc[0] if doc else ''}")
+    return EXIT_OK
+
+
+def _run_scene_file(args: argparse.Namespace) -> int:
+    """A scene file (a shipped name or a path to .toml): resolved and validated, the
+    output directory checked, before anything is computed."""
+    from verification.paper_scenes import (SceneDirectoryError, SceneFileError, SceneRunError,
+                                           load_scene, parse_override, run_scene)
+
+    for opt in ("json", "csv", "plot"):
+        if getattr(args, opt):
+            raise UsageError(f"--{opt}: a scene file's run writes its files into --out DIR "
+                             f"(summary.json, history.csv, figures)")
+    try:
+        overrides = dict(parse_override(s) for s in args.set)
+        scene = load_scene(args.scene, quick=args.quick, overrides=overrides)
+    except SceneFileError as exc:
+        raise UsageError(str(exc)) from None
+    if args.resume and args.out and os.path.abspath(args.resume) != os.path.abspath(args.out):
+        raise UsageError(f"--resume {args.resume} and --out {args.out} name different "
+                         f"directories (a resumed run writes where it started)")
+    out = args.resume or args.out or os.path.join("out", scene.name)
+    if args.resume and not os.path.isdir(out):
+        raise UsageError(f"--resume {out}: no such directory")
+    check_output_dir(out, "--resume" if args.resume else "--out")
+    try:
+        s = run_scene(scene, out, resume=bool(args.resume), progress=not args.quiet)
+    except SceneDirectoryError as exc:
+        raise UsageError(str(exc)) from None
+    except SceneRunError as exc:
+        print(f"growthref: {exc}", file=sys.stderr)
+        return EXIT_RUNTIME
+    h = s["headline"]
+    print(f"{scene.name}: {len(s['steps'])} steps, "
+          f"{sum(r['iterations'] for r in s['steps'])} {s['steps'][0]['solver']} iterations")
+    for key, v in h.items():
+        if isinstance(v, dict) and "where_max_m" in v:
+            def at(w):
+                return "(" + ", ".join(f"{1e3 * c:.3g}" for c in w) + ") mm"
+            u = v.get("unit", "")
+            print(f"  {key}: max {v['max']:.6g} {u} at {at(v['where_max_m'])}, min "
+                  f"{v['min']:.6g} {u} at {at(v['where_min_m'])}")
+        elif isinstance(v, float):
+            print(f"  {key}: {v:.6g}")
+    print(f"wrote {out}/: summary.json, history.csv, fields.pvd, "
+          + ", ".join(s["outputs"]["figures"]))
+    return EXIT_OK
 
 
 # ----------------------------------------------------------------- entry point
@@ -295,14 +364,19 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_crosscheck)
 
-    p = sub.add_parser("run", help="run a scene")
-    p.add_argument("scene")
-    p.add_argument("--quick", action="store_true")
+    p = sub.add_parser("run", help="run a scene (`growthref run --list`)")
+    p.add_argument("scene", nargs="?", help="a scene name, or a scene file (.toml)")
+    p.add_argument("--list", action="store_true", help="list the scenes")
+    p.add_argument("--quick", action="store_true", help="the scene's quick form")
+    p.add_argument("--set", action="append", default=[], metavar="GROUP.KEY=VALUE",
+                   help="override a scene file's value (repeatable; checked like the file)")
+    p.add_argument("--resume", metavar="DIR",
+                   help="continue the run in DIR from its last checkpoint")
     p.add_argument("--json", metavar="PATH", help=json_help)
     p.add_argument("--csv", metavar="PATH")
     p.add_argument("--plot", metavar="PATH", help=plot_help)
     p.add_argument("--out", metavar="DIR",
-                   help="write DIR/summary.json, DIR/history.csv and a PNG (scenes that take it)")
+                   help="the output directory (scene files: default out/NAME/)")
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_run)
     return parser

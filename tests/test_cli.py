@@ -197,3 +197,45 @@ def test_run_uniaxial_prints_a_summary_and_files_the_rest(tmp_path, capsys):
     rows = c.read_text().splitlines()
     assert sum("fe-" in r for r in rows) >= 20          # every FE point is in the CSV
     assert json.loads(j.read_text())["results"][0]["fe"]
+
+
+# ------------------------------------------------------------------ scene files
+def test_run_list_names_every_scene_file_with_its_run_time(capsys):
+    from verification.paper_scenes import scene_files
+
+    assert main(["run", "--list"]) == 0
+    out = capsys.readouterr().out
+    for name in scene_files():
+        assert name in out
+    assert "uniaxial" in out and "about" in out
+
+
+@pytest.mark.parametrize("argv,names", [
+    (["--set", "mesh.n_r=x"], ["mesh.n_r", "int"]),
+    (["--set", "mesh.nr=3"], ["mesh.nr", "unknown key"]),
+    (["--json", "x.json"], ["--json", "--out DIR"]),
+])
+def test_run_scene_bad_input_exits_2_before_computing(tmp_path, capsys, argv, names):
+    out = tmp_path / "o"
+    assert main(["run", "constriction-upper", "--quick", "--out", str(out), *argv]) == 2
+    err = capsys.readouterr().err
+    for n in names:
+        assert n in err
+    assert not out.exists() or not any(out.iterdir())
+
+
+def test_run_scene_quick_then_resume_and_refusals(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", "constriction-upper", "--quick", "--quiet", "--out", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "vertical_flux_reference" in text and f"wrote {out}/" in text
+    assert (out / "summary.json").exists()
+    # a second run into the same directory: refused (2), naming --resume
+    assert main(["run", "constriction-upper", "--quick", "--quiet", "--out", str(out)]) == 2
+    assert "--resume" in capsys.readouterr().err
+    # resuming with other parameters: refused (2)
+    assert main(["run", "constriction-upper", "--quick", "--quiet", "--resume", str(out),
+                 "--set", "model.D_f=2e-14"]) == 2
+    assert "other parameters" in capsys.readouterr().err
+    assert main(["run", "constriction-upper", "--quick", "--quiet", "--resume", str(out)]) == 0
+    assert main(["run", "constriction-upper", "--resume", str(tmp_path / "none")]) == 2

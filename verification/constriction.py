@@ -32,38 +32,67 @@ R0 = float(np.sqrt(1.0e-6 / np.pi))   # m
 RHO = 500.0                       # kg/m^3
 
 
-def strain_profile(Z: np.ndarray) -> np.ndarray:
-    """eps(Z) = 0.10 (1 - |2 Z / H - 1|)."""
-    return 0.10 * (1.0 - np.abs(2.0 * Z / H - 1.0))
+def strain_profile(Z: np.ndarray, *, height: float = H, max_strain: float = 0.10) -> np.ndarray:
+    """eps(Z) = max_strain (1 - |2 Z / H - 1|): 10 % at the mid-plane, 0 at the faces."""
+    return max_strain * (1.0 - np.abs(2.0 * Z / height - 1.0))
 
 
-def load_factor(t: float) -> float:
-    """lambda(t) = min(t / 1 s, 1): the ramp of section ``pinching``."""
-    return min(float(t), 1.0)
+def load_factor(t: float, ramp_time: float = 1.0) -> float:
+    """lambda(t) = min(t / ramp_time, 1): the ramp of section ``pinching`` (1 s)."""
+    return min(float(t) / ramp_time, 1.0)
+
+
+BATHS = ("current", "reference")
+FACES = ("top", "lateral")
 
 
 def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, order: int = 1,
                          kappa_f: float = TENDON.kappa_f, D_f: float = TENDON.D_f,
-                         lateral_bath: bool = True) -> CoupledProblem:
-    """The coupled problem on an n_r x n_z mesh of [0, R0] x [H/2, H] (module docstring)."""
-    mesh = rectangle_mesh(n_r, n_z, lx=R0, ly=H / 2, y0=H / 2)
-    model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=kappa_f)
-    tol = 1e-9 * H
+                         lateral_bath: bool = True, height: float = H, radius: float = R0,
+                         max_strain: float = 0.10, ramp_time: float = 1.0,
+                         rho: float = RHO, bath: str | None = None,
+                         faces: tuple[str, ...] | None = None,
+                         cavitation: bool = True) -> CoupledProblem:
+    """The coupled problem on an n_r x n_z mesh of [0, R0] x [H/2, H] (module docstring).
+
+    bath : "current" (upper bound: rho^f = rho on the current boundary, i.e. p = 0 for a
+        bath at the saturation concentration ``rho``) or "reference" (rho0^f = rho on the
+        reference boundary, register R60; the only one for the lower bound, whose p is the
+        mechanics'); default: current for the upper bound, reference for the lower.
+    faces : the bathed faces among ("top", "lateral"); default: both, or only the top when
+        ``lateral_bath`` is False. The mid-plane is a symmetry plane (no flux)."""
+    bath = bath or ("current" if fluid == "upper" else "reference")
+    if bath not in BATHS:
+        raise ValueError(f"bath must be one of {BATHS}, got {bath!r}")
+    if bath == "current" and fluid == "lower":
+        raise ValueError("bath 'current' needs the upper bound: the lower bound's p is set by "
+                         "the mechanics ((equalpr)), so its bath is on rho0_f ('reference')")
+    faces = tuple(faces) if faces is not None else (("top", "lateral") if lateral_bath
+                                                    else ("top",))
+    unknown = set(faces) - set(FACES)
+    if unknown:
+        raise ValueError(f"faces must be among {FACES}, got {sorted(unknown)}")
+    mesh = rectangle_mesh(n_r, n_z, lx=radius, ly=height / 2, y0=height / 2)
+    model = TissueModel(WLCCollagen(), fluid=fluid, kappa_f=kappa_f, cavitation=cavitation)
+    tol = 1e-9 * height
     cons = [Constraint("u", lambda X: X[0] < tol, 0.0, 0),
-            Constraint("u", lambda X: np.abs(X[1] - H / 2) < tol, 0.0, 1),
-            Constraint("u", lambda X: np.abs(X[0] - R0) < tol,
-                       lambda X, t: -load_factor(t) * strain_profile(X[1]) * R0, 0),
+            Constraint("u", lambda X: np.abs(X[1] - height / 2) < tol, 0.0, 1),
+            Constraint("u", lambda X: np.abs(X[0] - radius) < tol,
+                       lambda X, t: -load_factor(t, ramp_time)
+                       * strain_profile(X[1], height=height, max_strain=max_strain) * radius,
+                       0),
             ]
     # the bath: upper bound p = h(rho0_sat / rho_bath) = 0 (the fluid balance's rows there
     # are replaced, the reaction is the outflow); lower bound (p set by the mechanics,
     # (equalpr)) rho0^f = rho_bath on the reference boundary (register R60's reference bath)
-    bath = ("p", 0.0) if fluid == "upper" else ("rho0_f", RHO)
-    cons.append(Constraint(bath[0], lambda X: np.abs(X[1] - H) < tol, bath[1]))
-    if lateral_bath:
-        cons.append(Constraint(bath[0], lambda X: np.abs(X[0] - R0) < tol, bath[1]))
+    held = ("p", 0.0) if bath == "current" else ("rho0_f", rho)
+    where = {"top": lambda X: np.abs(X[1] - height) < tol,
+             "lateral": lambda X: np.abs(X[0] - radius) < tol}
+    for face in faces:
+        cons.append(Constraint(held[0], where[face], held[1]))
     return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
-                          D_f=D_f, fields={"rho0_c": RHO, "rho0_c_ini": RHO,
-                                           "rho0_f_sat": RHO}, constraints=cons)
+                          D_f=D_f, fields={"rho0_c": rho, "rho0_c_ini": rho,
+                                           "rho0_f_sat": rho}, constraints=cons)
 
 
 def constriction_problem_3d(*, fluid: str = "upper", n_radial: int = 8, n_axial: int = 20,
