@@ -314,6 +314,12 @@ def _run_scene_file(args: argparse.Namespace) -> int:
     except SceneRunError as exc:
         print(f"growthref: {exc}", file=sys.stderr)
         return EXIT_RUNTIME
+    if "text" in s:                          # a one-step analysis (e.g. resnorms)
+        print(f"{scene.name}:")
+        for line in s["text"]:
+            print(f"  {line}")
+        print(f"wrote {out}/: summary.json, " + ", ".join(s["outputs"]["figures"]))
+        return EXIT_OK
     h = s["headline"]
     print(f"{scene.name}: {len(s['steps'])} steps, "
           f"{sum(r['iterations'] for r in s['steps'])} {s['steps'][0]['solver']} iterations")

@@ -236,3 +236,24 @@ def test_sigkill_then_resume_is_bit_identical(quick_run, tmp_path, mode, at):
     run_scene(load_scene("constriction-upper", quick=True), out, progress=False, resume=True)
     assert not list(out.glob(".partial-*"))
     assert _numbers(out) == _numbers(ref)
+
+
+# ------------------------------------------------------------------ Table resnorms
+def test_resnorms_quick_splits_as_the_register_says(tmp_path):
+    """The quick S4: the weakly coupled split converges in one pass (register N2: under
+    LB-a the lower-bound mechanics does not read rho0^f), the strong one contracts
+    linearly per pass (R91: ~0.6-0.7 on these coarse meshes, 0.977 printed), and the
+    table is written in the printed layout."""
+    s = run_scene(load_scene("resnorms", quick=True), tmp_path, progress=False)
+    (c,) = s["result"]["comparison"]
+    assert c["passes_to_tolerance"]["weak"] == 1
+    strong = s["result"]["cases"]["strong"][0]
+    assert strong["table"]["passes"] == 8 and not strong["table"]["converged"]
+    assert strong["converged"]["converged"] and strong["converged"]["passes"] > 8
+    assert 0.3 < c["contraction"]["strong"] < 0.99
+    rows = (tmp_path / "resnorms.csv").read_text().splitlines()
+    assert rows[0].startswith("case,scene,step_start_s,pass,iteration,residual")
+    assert sum(r.startswith("strong,") for r in rows) == len(strong["table"]["rows"])
+    assert (tmp_path / "resnorms.png").stat().st_size > 0
+    with pytest.raises(SceneRunError, match="nothing to resume"):
+        run_scene(load_scene("resnorms", quick=True), tmp_path, progress=False, resume=True)

@@ -116,6 +116,8 @@ def run_scene(scene: Scene, out_dir: str | Path, *, resume: bool = False,
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     kind = kind_for(scene)
+    if hasattr(kind, "run"):
+        return _run_analysis(scene, kind, out, resume=resume, progress=progress)
     times = kind.times()
     digest = scene.digest()
     ck = out / CHECKPOINT
@@ -195,6 +197,43 @@ def run_scene(scene: Scene, out_dir: str | Path, *, resume: bool = False,
     if bar is not None:
         bar.close()
     return _finish(scene, kind, out, history, records, outputs, fig_time)
+
+
+def _run_analysis(scene: Scene, kind, out: Path, *, resume: bool, progress: bool) -> dict:
+    """A kind that runs itself (``kind.run(out, progress)``: a short analysis, not a time
+    series, e.g. the one step of Table ``resnorms``): no checkpoint; its result becomes the
+    summary's ``result``."""
+    from verification.convergence import write_json_atomic
+    from verification.provenance import provenance
+
+    if resume:
+        raise SceneDirectoryError(f"--resume {out}: scene {scene.name} is a one-step analysis "
+                                  f"with nothing to resume; run it again into an empty "
+                                  f"directory")
+    if (out / "summary.json").exists():
+        raise SceneDirectoryError(f"{out} holds a previous run (summary.json); choose an "
+                                  f"empty --out directory")
+
+    def say(msg):
+        if progress:
+            print(f"{scene.name}: {msg}", file=sys.stderr, flush=True)
+    t0 = time.perf_counter()
+    result = kind.run(out, progress=say)
+    readings = scene.meta.get("readings")
+    mr = kind.mesh_record()
+    caption = (f"{scene.name}: {scene.meta['description']}. Mesh: {mr['n_elements']} elements;"
+               f" solver {kind.solver}" + (f"; readings {', '.join(readings)}" if readings
+                                            else "") + ("; quick form" if scene.quick else ""))
+    figures = kind.figures(out, result, caption)
+    summary = {
+        "provenance": provenance(scene=scene.name, quick=scene.quick,
+                                 solver={"method": kind.solver, **kind.options},
+                                 mesh=mr, readings=readings),
+        "scene": scene.as_dict(), "result": result, "text": kind.text(result),
+        "wall_s": time.perf_counter() - t0,
+        "outputs": {"figures": [Path(f).name for f in figures]}}
+    write_json_atomic(str(out / "summary.json"), summary)
+    return summary
 
 
 def _output(out: Path, kind, x, t: float, index: int, outputs: list) -> tuple[float, str]:
