@@ -160,10 +160,22 @@ class ConstrictionKind:
                "top_uz_mean": float(np.trapezoid(uz * R, R) / area),
                "fluid_mass": pb.total_fluid_mass(x),
                "rho_f_max_rel_change": self.rho_f_change(x)}
-        out["bath_outflow"] = (float(np.sum(pb.bath_outflow(x, ctx)))
-                               if ctx is not None and len(pb.bath) else 0.0)
+        out["bath_outflow"] = self.outflow(x, ctx)
         out["iterations"] = 0 if rec is None else int(rec.iterations)
         return out
+
+    def outflow(self, x, ctx) -> float:
+        """The fluid leaving through the bathed faces, kg/s per radian (outward positive):
+        the reaction of the fluid balance's replaced rows, i.e. minus its unreplaced
+        residual there -- at the bath dofs of a current bath (``bath_outflow``), at the
+        rho0^f-constrained dofs of a reference bath."""
+        pb = self.problem
+        if ctx is None:
+            return 0.0
+        if len(pb.bath):
+            return float(np.sum(pb.bath_outflow(x, ctx)))
+        raw = pb._assembled(x, ctx, ("rho0_f",))["rho0_f"]
+        return float(-np.sum(raw[pb.constrained["rho0_f"]]))
 
     def rho_f_change(self, x) -> float:
         """max |rho^f - rho| / rho over the quadrature points, rho^f = rho0^f / J (the
@@ -224,12 +236,23 @@ class ConstrictionKind:
         if t_fig in fields_at:
             pts, cells, point, cell = fields_at[t_fig]
             centroids = pts[cells[0][1]].mean(axis=1)[:, :2]
+            quads = pts[cells[0][1]][..., :2]                       # (e, 4, 2)
+            x, y = quads[..., 0], quads[..., 1]
+            area = 0.5 * np.abs(np.sum(x * np.roll(y, -1, 1) - np.roll(x, -1, 1) * y, 1))
+            vol = area * centroids[:, 0]                            # per radian
             for key, name in (("flux_reference", "vertical_flux_reference"),
                               ("flux_current", "vertical_flux_current")):
                 fz = cell[key][0][:, 1]
                 out[name] = _extremes(fz, centroids, "kg/m^2/s")
-                out[name]["positive_fraction"] = float(np.mean(fz > 0))
+                out[name]["positive_fraction"] = float(np.sum(vol * (fz > 0)) / np.sum(vol))
+                out[name]["max_abs"] = float(np.max(np.abs(fz)))
+                out[name]["volume_mean_abs"] = float(np.sum(vol * np.abs(fz)) / np.sum(vol))
             out["rho0_f"] = _extremes(point["rho0_f"], pts[:, :2], "kg/m^3")
+            top = np.abs(pts[:, 1] - self.height) < 1e-9 * self.height
+            # figure eg2conc: "higher near the top and bottom faces" (the half model's top
+            # face stands for both): the top face's nodal mean against the nodal mean
+            out["rho0_f"]["top_face_minus_mean"] = float(np.mean(point["rho0_f"][top])
+                                                         - np.mean(point["rho0_f"]))
             out["time_s"] = t_fig
         t = np.asarray(history["t"])
         uz = np.asarray(history["top_uz_centre"])
@@ -239,6 +262,11 @@ class ConstrictionKind:
         out["top_uz_centre_end_m"] = float(uz[-1])
         out["relaxation_after_ramp_m"] = float(uz[i_ramp] - uz[-1])
         out["rho_f_max_rel_change"] = float(np.max(history["rho_f_max_rel_change"]))
+        # the fluid that crossed the bathed faces, sum_n dt_n Q_n (BE), kg per radian of
+        # the half model, outward positive
+        q = np.asarray(history["bath_outflow"])
+        out["bath_outflow_total_kg"] = float(np.sum(np.diff(t) * q[1:]))
+        out["bath_outflow_end_kg_per_s"] = float(q[-1])
         out["iterations_per_step"] = {"median": float(np.median(history["iterations"][1:])),
                                       "max": int(np.max(history["iterations"][1:]))}
         return out

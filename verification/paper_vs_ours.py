@@ -1,0 +1,406 @@
+"""The paper-vs-ours table: every quantitative statement and qualitative claim of the
+paper's examples, what we compute, the readings in force, and a verdict.
+
+    python -m verification.paper_vs_ours --run [--bands]   rerun the scenes (full forms),
+                                                           store their results, write the doc
+    python -m verification.paper_vs_ours --check           the doc is current with the
+                                                           stored results (exit 1 if not)
+
+The stored results (``verification/data/scene_results.json``) hold, per scene, the
+headline quantities of its full form (for a one-step analysis, its comparison) and the
+provenance of the run; with ``--bands`` also a discretisation-error band for every scalar
+headline from a refinement triple (the scene's mesh halved, as given, doubled in each
+direction): the grid convergence index of the finest level (Roache: GCI = 1.25 |f_1 -
+f_2| / (2^p - 1), p observed from the triple; an oscillating triple gets the largest
+spread as its band and says so). ``docs/paper-vs-ours.md`` is generated from them; a test
+checks that it is current and that a fresh run of the fast scenes reproduces the stored
+values.
+
+Verdicts: ``agree`` (ours meets the paper's statement, with the criterion stated),
+``differ`` (it does not; the register entry that explains why is named), ``not
+comparable`` (the paper gives no number or the quantities differ in kind; what we compute
+is still shown).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+RESULTS = Path(__file__).resolve().parent / "data" / "scene_results.json"
+DOC = Path(__file__).resolve().parents[1] / "docs" / "paper-vs-ours.md"
+FAST_SCENES = ("constriction-upper", "constriction-lower", "constriction-reference-bath",
+               "resnorms")
+"""Scenes whose full forms run in seconds (rerun by the test suite against the stored
+results)."""
+RTOL_REPRODUCE = 1e-6
+"""A fresh run reproduces the stored numbers to this relative tolerance: the runs are
+deterministic (SuperLU), so on the machine that stored them they agree bit for bit; the
+margin is for another BLAS build's round-off, amplified at most by the Newton tolerance
+1e-10 relative times the conditioning of the steps."""
+
+
+@dataclass(frozen=True)
+class Row:
+    scene: str
+    item: str           # the paper's figure / table / section
+    paper: str          # what the paper says (quoted or summarised)
+    readings: str       # register entries in force or that explain a difference
+    evaluate: Callable[[dict], tuple[str, str, str]]  # results -> (ours, verdict, why)
+    needs: tuple[str, ...] = ()     # other scenes the row reads
+
+
+def _h(results: dict, scene: str) -> dict:
+    return results[scene]["headline"]
+
+
+def _band(results: dict, scene: str, key: str) -> str:
+    """The refinement triple of a headline, as the table shows it."""
+    b = results[scene].get("bands", {}).get(key)
+    if not b:
+        return ""
+    v = ", ".join(f"{x:.3g}" for x in b["values"])
+    if b["converging"]:
+        return (f" [meshes x0.5, x1, x2: {v}; finest {b['values'][2]:.3g} +/- "
+                f"{b['band']:.2g} (GCI, order {b['order']:.2f})]")
+    if b["oscillating"]:
+        return f" [meshes x0.5, x1, x2: {v}; oscillating, spread {b['band']:.2g}]"
+    return f" [meshes x0.5, x1, x2: {v}; not converging under refinement]"
+
+
+def _finest(r: dict, scene: str, key: str, value: float) -> float:
+    b = r[scene].get("bands", {}).get(key)
+    return max(abs(x) for x in b["values"]) if b else value
+
+
+def _row_concentration(r):
+    v = _h(r, "constriction-upper")["rho_f_max_rel_change"]
+    worst = _finest(r, "constriction-upper", "rho_f_max_rel_change", v)
+    return (f"max over space and time of abs(rho^f - 500)/500 = {v:.2g}"
+            + _band(r, "constriction-upper", "rho_f_max_rel_change"),
+            "agree" if worst < 1e-3 else "differ",
+            "criterion: < 1e-3 on every mesh of the triple, 1 % of the change a fluid that "
+            "did not follow the 10 % strain would show. Away from the bath the change is "
+            "abs(h)/kappa^f ~ 1e-6 (undrained, N4); the maximum sits in the bath's boundary "
+            "layer (thickness ~ 2 um), which no mesh here resolves, hence its growth")
+
+
+def _row_flux_sign(r):
+    f = _h(r, "constriction-upper")["vertical_flux_reference"]
+    return (f"volume fraction of the upper half with M^f . E_Z > 0 at t = 1 s: "
+            f"{f['positive_fraction']:.3f}; range {f['min']:.3g} to {f['max']:.3g} "
+            f"kg/m^2/s", "agree" if f["positive_fraction"] == 1.0 else "differ",
+            "criterion: positive everywhere above the mid-plane (the half model; by "
+            "symmetry negative below)")
+
+
+def _row_conc_faces(r):
+    d = _h(r, "constriction-upper")["rho0_f"]["top_face_minus_mean"]
+    return (f"top-face mean of rho0^f minus the mean over the half model at t = 1 s: "
+            f"{d:.3g} kg/m^3", "agree" if d > 0 else "differ",
+            "criterion: the face mean exceeds the mean (the paper prints no numbers)")
+
+
+def _row_topdisp(r):
+    h = _h(r, "constriction-upper")
+    d = h["relaxation_after_ramp_m"]
+    return (f"top-centre u_z falls by {d:.3g} m from t = 1 s to 10 s (of "
+            f"{h['top_uz_centre_end_of_ramp_m']:.4g} m at t = 1 s)"
+            + _band(r, "constriction-upper", "relaxation_after_ramp_m"),
+            "agree" if d > 0 else "differ",
+            "criterion: the sign (a decrease). The size (1e-4 of the rise) is far below "
+            "what a figure would show: with the Table's D^f the upper bound is undrained over "
+            "10 s (N4); what drains, drains through the unresolved bath boundary layer, "
+            "hence the growth under refinement. A visible relaxation would need a split "
+            "stopped early (S4) or a larger mobility")
+
+
+def _row_wave(r):
+    h = _h(r, "constriction-upper")
+    return (f"fluid leaving through the bathed faces over 0-10 s: "
+            f"{h['bath_outflow_total_kg']:.3g} kg per radian of the half model",
+            "not comparable",
+            "no travelling front is resolved on the scene's mesh: the consolidation "
+            "coefficient D^f M^c / rho0^f = 4.4e-13 m^2/s gives a boundary layer of "
+            "sqrt(c t) ~ 2 um at 10 s, below one element (N4)")
+
+
+def _row_flux_ratio(r):
+    up = _h(r, "constriction-upper")["vertical_flux_reference"]
+    lo = _h(r, "constriction-lower")["vertical_flux_reference"]
+    ratio = up["max_abs"] / lo["max_abs"]
+    mean = up["volume_mean_abs"] / lo["volume_mean_abs"]
+    return (f"upper / lower, max abs(M^f . E_Z) at t = 1 s: {ratio:.3g}; volume means: "
+            f"{mean:.3g}", "agree" if 3e2 <= ratio <= 3e3 else "differ",
+            "criterion: 'about three orders of magnitude', a ratio in [3e2, 3e3]. Under "
+            "the lower bound's LB-a flux driver (R14) the driving stress gradients of the "
+            "two bounds are of one order (N4, N8)")
+
+
+def _row_flux_similar(r):
+    up = _h(r, "constriction-upper")["vertical_flux_reference"]
+    lo = _h(r, "constriction-lower")["vertical_flux_reference"]
+    same = up["positive_fraction"] == lo["positive_fraction"] == 1.0
+    return (f"both vertical fluxes positive over the whole upper half (fractions "
+            f"{up['positive_fraction']:.3f}, {lo['positive_fraction']:.3f})",
+            "agree" if same else "differ", "criterion: the same sign pattern")
+
+
+def _comparison(r):
+    return r["resnorms"]["result"]["comparison"]
+
+
+def _row_passes(r):
+    c = _comparison(r)
+    s = ", ".join(f"{x['passes_to_tolerance']['weak']} vs {x['passes_to_tolerance']['strong']}"
+                  f" (step from {x['step_start_s']:g} s)" for x in c)
+    ok = all(x["passes_to_tolerance"]["weak"] < x["passes_to_tolerance"]["strong"] for x in c)
+    return (f"passes to the tolerance, weak vs strong: {s}", "agree" if ok else "differ",
+            "criterion: fewer passes for the lower bound")
+
+
+def _row_q_strong(r):
+    c = _comparison(r)
+    qs = ", ".join(f"{x['contraction']['strong']:.3f}" for x in c)
+    return (f"contraction per pass (passes 2-8), strong: {qs} (6 x 24 Q1; steps from "
+            + ", ".join(f"{x['step_start_s']:g}" for x in c) + " s)", "differ",
+            "R91: the split's contraction grows with refinement (0.655, 0.716, 0.803, 0.882 "
+            "for n_r = 3, 6, 12, 24 on the step from 0.5 s) and with D^f (0.986 at 1000 D^f): "
+            "the printed 0.977 fits a finer mesh or a larger mobility than the Table's")
+
+
+def _row_q_weak(r):
+    c = _comparison(r)
+    n = ", ".join(str(x["passes_to_tolerance"]["weak"]) for x in c)
+    return (f"the weak split converges in {n} pass(es): no contraction to fit (q = 0)",
+            "differ", "N2: under R14 (LB-a) the lower-bound mechanics does not read the "
+            "transported fluid, so the split is one-way; the printed 0.038 needs a "
+            "fluid -> mechanics path the paper does not state")
+
+
+def _row_cpu(r):
+    c = _comparison(r)
+    v = ", ".join(f"{x['time_ratio_weak_over_strong']:.2f}" for x in c)
+    return (f"wall time weak / strong for the 8-pass table: {v}", "differ",
+            "ours: the weak step is one pass (N2); machine times themselves are not "
+            "comparable (N9), the ratio is")
+
+
+def _row_reference_bath(r):
+    s5 = _h(r, "constriction-reference-bath")
+    s2 = _h(r, "constriction-upper")
+    a, b = s5["vertical_flux_reference"]["max_abs"], s2["vertical_flux_reference"]["max_abs"]
+    return (f"max abs(M^f . E_Z) at t = 1 s: reference bath {a:.3g}, current bath {b:.3g} "
+            f"kg/m^2/s; fluid crossed over 0-10 s: {s5['bath_outflow_total_kg']:.3g} vs "
+            f"{s2['bath_outflow_total_kg']:.3g} kg per radian", "differ",
+            "not reproduced: in the coupled upper bound J stays ~1 on the boundary "
+            "(undrained), so rho0^f = 500 and rho0^f = 500 J nearly coincide; the unbounded "
+            "through-flow of R60 appears with F frozen at the end of the ramp (transport "
+            "alone), not in the coupled solution")
+
+
+ROWS = [
+    Row("constriction-upper", "section pinching (text)",
+        "The current concentrations do not change for this boundary value problem.",
+        "R3, R4, N4", _row_concentration),
+    Row("constriction-upper", "figure eg2flux",
+        "Upper-bound vertical fluid flux at t = 1 s: positive above the central plane, "
+        "forcing fluid upward, and negative below.", "R11, N7", _row_flux_sign),
+    Row("constriction-upper", "figure eg2conc",
+        "Reference fluid concentration at t = 1 s: higher near the top and bottom faces.",
+        "R60, R90", _row_conc_faces),
+    Row("constriction-upper", "figure topdisp",
+        "Relaxation of the top face after the constriction phase: a decrease in height.",
+        "N4, R91", _row_topdisp),
+    Row("constriction-upper", "section pinching (text)",
+        "The applied stress sets up a pressure wave in the fluid travelling toward the top "
+        "and bottom faces; as the fluid leaves these surfaces, the tendon relaxes.",
+        "N4", _row_wave),
+    Row("constriction-lower", "figure lowerbound",
+        "The lower-bound flux is qualitatively similar to the upper bound's ...",
+        "R14", _row_flux_similar, ("constriction-upper",)),
+    Row("constriction-lower", "figure lowerbound",
+        "... but they differ by about three orders of magnitude.", "R14, N3, N4, N8",
+        _row_flux_ratio, ("constriction-upper",)),
+    Row("resnorms", "Table resnorms (text)",
+        "The weakly coupled case converges in far fewer iterations.", "R17, N2",
+        _row_passes),
+    Row("resnorms", "Table resnorms",
+        "Strongly coupled: the first residual falls by 0.977 per pass (passes 2-8).",
+        "R17, R91", _row_q_strong),
+    Row("resnorms", "Table resnorms",
+        "Weakly coupled: the first residual falls by 0.038 per pass (passes 2-8).",
+        "R17, R14, N2", _row_q_weak),
+    Row("resnorms", "Table resnorms",
+        "CPU for 8 passes, weak / strong: 622.3 / 755.58 = 0.82.", "R17, N9", _row_cpu),
+    Row("constriction-reference-bath", "section pinching (text)",
+        "rho0^f = const. as the bath condition yields non-physical results, such as an "
+        "unbounded flow.", "R60", _row_reference_bath, ("constriction-upper",)),
+]
+
+
+# ------------------------------------------------------------------ results
+def compact(summary: dict) -> dict:
+    """What the table needs from a scene's summary, plus where it came from."""
+    prov = summary["provenance"]
+    keep = {"git_revision": prov.get("git_revision"), "git_dirty": prov.get("git_dirty"),
+            "version": prov.get("version"), "mesh": prov.get("mesh"),
+            "solver": prov.get("solver"), "readings": prov.get("readings")}
+    out = {"provenance": keep, "scene_file": Path(summary["scene"]["file"]).name}
+    if "headline" in summary:
+        out["headline"] = summary["headline"]
+    if "result" in summary:
+        out["result"] = {"comparison": summary["result"]["comparison"]}
+    return out
+
+
+def flat_scalars(d: dict, prefix: str = "") -> dict[str, float]:
+    """Every float of a nested headline, keyed by its dotted path."""
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flat_scalars(v, key + "."))
+        elif isinstance(v, float) and math.isfinite(v):
+            out[key] = v
+    return out
+
+
+def gci(coarse: float, medium: float, fine: float, ratio: float = 2.0) -> dict:
+    """The grid convergence index of the finest of three levels (module docstring).
+    ``converging`` is False for an oscillating triple (band: the largest spread) and for
+    one whose differences grow under refinement (observed order <= 0: no band)."""
+    values = [coarse, medium, fine]
+    e32, e21 = coarse - medium, medium - fine
+    if e21 == 0.0:
+        return {"band": 0.0, "order": None, "converging": True, "oscillating": False,
+                "values": values}
+    if e32 == 0.0 or e32 / e21 <= 0.0:
+        spread = max(abs(coarse - fine), abs(medium - fine))
+        return {"band": spread, "order": None, "converging": False, "oscillating": True,
+                "values": values}
+    p = math.log(abs(e32 / e21)) / math.log(ratio)
+    if p <= 0.0:
+        return {"band": None, "order": p, "converging": False, "oscillating": False,
+                "values": values}
+    return {"band": 1.25 * abs(e21) / (ratio ** p - 1.0), "order": p, "converging": True,
+            "oscillating": False, "values": values}
+
+
+def _run_or_reuse(scene, out: Path) -> dict:
+    """A completed run of exactly this scene in ``out`` is reused (a regeneration that
+    was interrupted continues); anything else there is an error of ``run_scene``."""
+    from verification.paper_scenes import load_summary, run_scene
+
+    if (out / "summary.json").exists():
+        s = load_summary(out)
+        if s["scene"]["parameters"] == scene.params:
+            return s
+    return run_scene(scene, out, progress=False)
+
+
+def run_scenes(names, *, bands: bool, out_root: Path) -> dict:
+    from verification.paper_scenes import load_scene
+
+    results = {}
+    for name in names:
+        print(f"running {name} (full form)", file=sys.stderr, flush=True)
+        s = _run_or_reuse(load_scene(name), out_root / name)
+        results[name] = compact(s)
+        if bands and "headline" in s:
+            sc = load_scene(name)
+            nr, nz = sc.value("mesh", "n_r"), sc.value("mesh", "n_z")
+            levels = []
+            for f, tag in ((0.5, "coarse"), (2.0, "fine")):
+                print(f"  {name}: {tag} level", file=sys.stderr, flush=True)
+                lv = load_scene(name, overrides={"mesh.n_r": max(1, int(nr * f)),
+                                                 "mesh.n_z": max(1, int(nz * f))})
+                levels.append(flat_scalars(_run_or_reuse(lv, out_root / f"{name}-{tag}")
+                                           ["headline"]))
+            base = flat_scalars(s["headline"])
+            results[name]["bands"] = {
+                k: gci(levels[0][k], base[k], levels[1][k]) for k in base
+                if k in levels[0] and k in levels[1]}
+            results[name]["bands_levels"] = {"n_r": [int(nr * 0.5), nr, int(nr * 2)],
+                                             "n_z": [int(nz * 0.5), nz, int(nz * 2)]}
+    return results
+
+
+# ------------------------------------------------------------------ the document
+def markdown(results: dict) -> str:
+    counts = {"agree": 0, "differ": 0, "not comparable": 0}
+    lines = ["# The paper's examples against ours", "",
+             "Generated by `python -m verification.paper_vs_ours` from the stored results of "
+             "the scenes' full forms (`verification/data/scene_results.json`); the test suite "
+             "checks that this page is current and that the fast scenes reproduce the stored "
+             "numbers. One row per quantitative statement or qualitative claim of the paper's "
+             "examples that a scene computes; the readings are entries of the register "
+             "(`docs/interpretation.md`) and the notes N1-N12 on the scenes.", ""]
+    body = ["| scene | paper item | the paper says | ours | readings | verdict | why |",
+            "|---|---|---|---|---|---|---|"]
+    missing = []
+    for row in ROWS:
+        if not {row.scene, *row.needs} <= set(results):
+            missing.append(row)
+            continue
+        ours, verdict, why = row.evaluate(results)
+        counts[verdict] += 1
+        body.append(f"| `{row.scene}` | {row.item} | {row.paper} | {ours} | {row.readings} |"
+                    f" **{verdict}** | {why} |")
+    lines.append("Verdicts: " + ", ".join(f"{v} {k}" for k, v in counts.items()) + ".")
+    lines.append("")
+    lines += body
+    lines.append("")
+    revs = sorted({str(r["provenance"].get("git_revision"))[:12] for r in results.values()})
+    lines.append("Stored results from revision(s) " + ", ".join(revs) + "; meshes and solvers: "
+                 "see each scene's file (`growthref run --list`).")
+    if missing:
+        lines.append("")
+        lines.append("Rows without stored results (run `python -m verification.paper_vs_ours "
+                     "--run`): " + ", ".join(f"{r.scene}: {r.item}" for r in missing))
+    return "\n".join(lines) + "\n"
+
+
+def load_results(path: Path = RESULTS) -> dict:
+    with open(path) as fh:
+        return json.load(fh)
+
+
+def main(argv=None) -> int:
+    from reference.atomic import atomic_path
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--run", action="store_true", help="rerun the scenes and store results")
+    ap.add_argument("--bands", action="store_true", help="with --run: refinement triples")
+    ap.add_argument("--scenes", nargs="*", default=None, help="with --run: only these")
+    ap.add_argument("--check", action="store_true", help="exit 1 if the doc is stale")
+    ap.add_argument("--out", default="out/paper-vs-ours", help="scene output root")
+    args = ap.parse_args(argv)
+    if args.check:
+        current = DOC.read_text() if DOC.exists() else ""
+        fresh = markdown(load_results())
+        if current != fresh:
+            print(f"{DOC} is stale: run python -m verification.paper_vs_ours", file=sys.stderr)
+            return 1
+        print(f"{DOC} is current")
+        return 0
+    results = load_results() if RESULTS.exists() else {}
+    if args.run:
+        names = args.scenes or sorted({n for r in ROWS for n in (r.scene, *r.needs)})
+        results.update(run_scenes(names, bands=args.bands, out_root=Path(args.out)))
+        with atomic_path(str(RESULTS), suffix=".json") as tmp, open(tmp, "w") as fh:
+            json.dump(results, fh, indent=1, sort_keys=True)
+        print(f"wrote {RESULTS}")
+    with atomic_path(str(DOC), suffix=".md") as tmp, open(tmp, "w") as fh:
+        fh.write(markdown(results))
+    print(f"wrote {DOC}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
