@@ -7,7 +7,7 @@
     growthref crosscheck fipy [--quick] [--json PATH|-] [--plot PATH]
     growthref run --list                the scenes: the paper's examples and checks of the laws
     growthref run NAME|FILE.toml [--set GROUP.KEY=VALUE ...] [--quick] [--out DIR]
-                  [--resume DIR] [--quiet]
+                  [--resume DIR] [--convergence] [--quiet]
     growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
 
@@ -309,6 +309,10 @@ def _run_scene_file(args: argparse.Namespace) -> int:
     check_output_dir(out, "--resume" if args.resume else "--out")
     try:
         s = run_scene(scene, out, resume=bool(args.resume), progress=not args.quiet)
+        if args.convergence:
+            from verification.paper_scenes.bands import add_bands
+
+            s = add_bands(scene, out, s, progress=not args.quiet)
     except SceneDirectoryError as exc:
         raise UsageError(str(exc)) from None
     except SceneRunError as exc:
@@ -331,7 +335,16 @@ def _run_scene_file(args: argparse.Namespace) -> int:
             print(f"  {key}: max {v['max']:.6g} {u} at {at(v['where_max_m'])}, min "
                   f"{v['min']:.6g} {u} at {at(v['where_min_m'])}")
         elif isinstance(v, float):
-            print(f"  {key}: {v:.6g}")
+            b = s.get("bands", {}).get("quantities", {}).get(key)
+            band = ""
+            if b is not None:
+                vals = ", ".join(f"{x:.4g}" for x in b["values"])
+                band = (f"  [meshes x0.5, x1, x2: {vals}; "
+                        + (f"GCI +/- {b['band']:.2g}"
+                           + (f", order {b['order']:.2f}]" if b["order"] is not None else "]")
+                           if b["converging"] else "oscillating]" if b["oscillating"]
+                           else "not converging under refinement]"))
+            print(f"  {key}: {v:.6g}{band}")
     print(f"wrote {out}/: summary.json, history.csv, fields.pvd, "
           + ", ".join(s["outputs"]["figures"]))
     return EXIT_OK
@@ -378,6 +391,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="override a scene file's value (repeatable; checked like the file)")
     p.add_argument("--resume", metavar="DIR",
                    help="continue the run in DIR from its last checkpoint")
+    p.add_argument("--convergence", action="store_true",
+                   help="also run the mesh halved and doubled (DIR/levels/) and add a GCI "
+                        "band to every scalar headline quantity")
     p.add_argument("--json", metavar="PATH", help=json_help)
     p.add_argument("--csv", metavar="PATH")
     p.add_argument("--plot", metavar="PATH", help=plot_help)

@@ -239,3 +239,20 @@ def test_run_scene_quick_then_resume_and_refusals(tmp_path, capsys):
     assert "other parameters" in capsys.readouterr().err
     assert main(["run", "constriction-upper", "--quick", "--quiet", "--resume", str(out)]) == 0
     assert main(["run", "constriction-upper", "--resume", str(tmp_path / "none")]) == 2
+
+
+def test_run_scene_convergence_adds_a_band_per_headline(tmp_path, capsys):
+    """--convergence: the mesh halved and doubled, a GCI band per scalar headline; the top
+    displacement converges (observed order > 0 and a band below 1 % of it)."""
+    out = tmp_path / "o"
+    argv = ["run", "constriction-upper", "--quick", "--quiet", "--out", str(out),
+            "--set", "mesh.n_r=2", "--set", "mesh.n_z=6", "--set", "time.t_end=1.0",
+            "--set", "time.output_times=[0.0, 1.0]", "--convergence"]
+    assert main(argv) == 0
+    assert "GCI" in capsys.readouterr().out
+    s = json.loads((out / "summary.json").read_text())
+    assert s["bands"]["levels"] == {"n_r": [1, 2, 4], "n_z": [3, 6, 12]}
+    b = s["bands"]["quantities"]["top_uz_centre_end_of_ramp_m"]
+    assert b["converging"] and b["order"] > 0
+    assert b["band"] < 1e-2 * abs(b["values"][2])
+    assert (out / "levels" / "x2" / "summary.json").exists()

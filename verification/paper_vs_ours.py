@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
+
+from verification.paper_scenes.bands import convergence, flat_scalars, gci, run_or_reuse  # noqa: F401
 
 RESULTS = Path(__file__).resolve().parent / "data" / "scene_results.json"
 DOC = Path(__file__).resolve().parents[1] / "docs" / "paper-vs-ours.md"
@@ -259,75 +260,19 @@ def compact(summary: dict) -> dict:
     return out
 
 
-def flat_scalars(d: dict, prefix: str = "") -> dict[str, float]:
-    """Every float of a nested headline, keyed by its dotted path."""
-    out = {}
-    for k, v in d.items():
-        key = f"{prefix}{k}"
-        if isinstance(v, dict):
-            out.update(flat_scalars(v, key + "."))
-        elif isinstance(v, float) and math.isfinite(v):
-            out[key] = v
-    return out
-
-
-def gci(coarse: float, medium: float, fine: float, ratio: float = 2.0) -> dict:
-    """The grid convergence index of the finest of three levels (module docstring).
-    ``converging`` is False for an oscillating triple (band: the largest spread) and for
-    one whose differences grow under refinement (observed order <= 0: no band)."""
-    values = [coarse, medium, fine]
-    e32, e21 = coarse - medium, medium - fine
-    if e21 == 0.0:
-        return {"band": 0.0, "order": None, "converging": True, "oscillating": False,
-                "values": values}
-    if e32 == 0.0 or e32 / e21 <= 0.0:
-        spread = max(abs(coarse - fine), abs(medium - fine))
-        return {"band": spread, "order": None, "converging": False, "oscillating": True,
-                "values": values}
-    p = math.log(abs(e32 / e21)) / math.log(ratio)
-    if p <= 0.0:
-        return {"band": None, "order": p, "converging": False, "oscillating": False,
-                "values": values}
-    return {"band": 1.25 * abs(e21) / (ratio ** p - 1.0), "order": p, "converging": True,
-            "oscillating": False, "values": values}
-
-
-def _run_or_reuse(scene, out: Path) -> dict:
-    """A completed run of exactly this scene in ``out`` is reused (a regeneration that
-    was interrupted continues); anything else there is an error of ``run_scene``."""
-    from verification.paper_scenes import load_summary, run_scene
-
-    if (out / "summary.json").exists():
-        s = load_summary(out)
-        if s["scene"]["parameters"] == scene.params:
-            return s
-    return run_scene(scene, out, progress=False)
-
-
 def run_scenes(names, *, bands: bool, out_root: Path) -> dict:
     from verification.paper_scenes import load_scene
 
     results = {}
     for name in names:
         print(f"running {name} (full form)", file=sys.stderr, flush=True)
-        s = _run_or_reuse(load_scene(name), out_root / name)
+        scene = load_scene(name)
+        s = run_or_reuse(scene, out_root / name)
         results[name] = compact(s)
         if bands and "headline" in s:
-            sc = load_scene(name)
-            nr, nz = sc.value("mesh", "n_r"), sc.value("mesh", "n_z")
-            levels = []
-            for f, tag in ((0.5, "coarse"), (2.0, "fine")):
-                print(f"  {name}: {tag} level", file=sys.stderr, flush=True)
-                lv = load_scene(name, overrides={"mesh.n_r": max(1, int(nr * f)),
-                                                 "mesh.n_z": max(1, int(nz * f))})
-                levels.append(flat_scalars(_run_or_reuse(lv, out_root / f"{name}-{tag}")
-                                           ["headline"]))
-            base = flat_scalars(s["headline"])
-            results[name]["bands"] = {
-                k: gci(levels[0][k], base[k], levels[1][k]) for k in base
-                if k in levels[0] and k in levels[1]}
-            results[name]["bands_levels"] = {"n_r": [int(nr * 0.5), nr, int(nr * 2)],
-                                             "n_z": [int(nz * 0.5), nz, int(nz * 2)]}
+            b = convergence(scene, out_root / name, s)
+            results[name]["bands"] = b["quantities"]
+            results[name]["bands_levels"] = b["levels"]
     return results
 
 

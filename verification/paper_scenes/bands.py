@@ -1,0 +1,103 @@
+"""Discretisation-error bands of a scene's headline quantities from a refinement triple.
+
+``convergence(scene, out_dir)`` runs the scene's mesh halved and doubled in each direction
+(``DIR/levels/x0.5``, ``DIR/levels/x2``; a completed level of exactly that scene is
+reused, so an interrupted study continues), and returns, for every scalar headline
+quantity, the grid convergence index of the finest level (Roache: GCI = 1.25 |f_1 - f_2| /
+(2^p - 1), p observed from the triple) with the three values; an oscillating triple gets
+its largest spread as band, and one whose differences grow under refinement (observed
+order <= 0) gets none and says so.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+LEVELS = (("x0.5", 0.5), ("x2", 2.0))
+
+
+def flat_scalars(d: dict, prefix: str = "") -> dict[str, float]:
+    """Every float of a nested headline, keyed by its dotted path (not the time at which
+    the fields were taken, ``time_s``: an input)."""
+    out = {}
+    for k, v in d.items():
+        if k == "time_s":
+            continue
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flat_scalars(v, key + "."))
+        elif isinstance(v, float) and math.isfinite(v):
+            out[key] = v
+    return out
+
+
+def gci(coarse: float, medium: float, fine: float, ratio: float = 2.0) -> dict:
+    """The grid convergence index of the finest of three levels (module docstring)."""
+    values = [coarse, medium, fine]
+    e32, e21 = coarse - medium, medium - fine
+    if e21 == 0.0:
+        return {"band": 0.0, "order": None, "converging": True, "oscillating": False,
+                "values": values}
+    if e32 == 0.0 or e32 / e21 <= 0.0:
+        spread = max(abs(coarse - fine), abs(medium - fine))
+        return {"band": spread, "order": None, "converging": False, "oscillating": True,
+                "values": values}
+    p = math.log(abs(e32 / e21)) / math.log(ratio)
+    if p <= 0.0:
+        return {"band": None, "order": p, "converging": False, "oscillating": False,
+                "values": values}
+    return {"band": 1.25 * abs(e21) / (ratio ** p - 1.0), "order": p, "converging": True,
+            "oscillating": False, "values": values}
+
+
+def run_or_reuse(scene, out: Path, *, progress: bool = False) -> dict:
+    """A completed run of exactly this scene in ``out`` is reused; anything else there is
+    ``run_scene``'s to refuse."""
+    from verification.paper_scenes.runner import load_summary, run_scene
+
+    if (Path(out) / "summary.json").exists():
+        s = load_summary(out)
+        if s["scene"]["parameters"] == scene.params:
+            return s
+    return run_scene(scene, out, progress=progress)
+
+
+def mesh_keys(scene) -> tuple[str, ...]:
+    """The scene's refinement parameters: the mesh counts of its [mesh] table."""
+    return tuple(k for k in ("n_r", "n_z") if k in scene.params.get("mesh", {}))
+
+
+def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False) -> dict:
+    """Bands of every scalar headline of ``base_summary`` (the run of ``scene`` itself)."""
+    from verification.paper_scenes import load_scene
+
+    keys = mesh_keys(scene)
+    if not keys or "headline" not in base_summary:
+        raise ValueError(f"scene {scene.name} has no mesh counts or no headline quantities "
+                         f"to refine")
+    heads, counts = [], {k: [] for k in keys}
+    for tag, f in LEVELS:
+        over = dict(scene.overrides)
+        for k in keys:
+            n = max(1, int(round(scene.value("mesh", k) * f)))
+            over[f"mesh.{k}"] = n
+            counts[k].append(n)
+        lv = load_scene(scene.path, quick=scene.quick, overrides=over)
+        heads.append(flat_scalars(run_or_reuse(lv, Path(out_dir) / "levels" / tag,
+                                               progress=progress)["headline"]))
+    base = flat_scalars(base_summary["headline"])
+    for k in keys:
+        counts[k].insert(1, scene.value("mesh", k))
+    return {"levels": counts, "quantities": {
+        k: gci(heads[0][k], base[k], heads[1][k]) for k in base
+        if k in heads[0] and k in heads[1]}}
+
+
+def add_bands(scene, out_dir, summary: dict, *, progress: bool = False) -> dict:
+    """Run the triple and write the bands into ``out_dir/summary.json`` (``"bands"``)."""
+    from verification.convergence import write_json_atomic
+
+    summary["bands"] = convergence(scene, out_dir, summary, progress=progress)
+    write_json_atomic(str(Path(out_dir) / "summary.json"), summary)
+    return summary
