@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from reference.coupling.problem import Constraint, CoupledProblem
+from reference.coupling.species import Solute
 from reference.fem.spaces import rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
 from reference.parameters import TENDON
@@ -52,7 +53,8 @@ def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, o
                          max_strain: float = 0.10, ramp_time: float = 1.0,
                          rho: float = RHO, bath: str | None = None,
                          faces: tuple[str, ...] | None = None,
-                         cavitation: bool = True) -> CoupledProblem:
+                         cavitation: bool = True,
+                         extra_blocks: tuple[str, ...] = ()) -> CoupledProblem:
     """The coupled problem on an n_r x n_z mesh of [0, R0] x [H/2, H] (module docstring).
 
     bath : "current" (upper bound: rho^f = rho on the current boundary, i.e. p = 0 for a
@@ -60,7 +62,11 @@ def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, o
         reference boundary, register R60; the only one for the lower bound, whose p is the
         mechanics'); default: current for the upper bound, reference for the lower.
     faces : the bathed faces among ("top", "lateral"); default: both, or only the top when
-        ``lateral_bath`` is False. The mid-plane is a symmetry plane (no flux)."""
+        ``lateral_bath`` is False. The mid-plane is a symmetry plane (no flux).
+    extra_blocks : blocks the constriction does not need, carried anyway ("rho_s": a
+        solute at zero concentration, D = 1e-9 m^2/s; "rho0_c": the collagen as an
+        unknown without a source): the same solution at a higher cost, to measure what
+        assembling only the needed physics saves (``verification.bench_scenes``)."""
     bath = bath or ("current" if fluid == "upper" else "reference")
     if bath not in BATHS:
         raise ValueError(f"bath must be one of {BATHS}, got {bath!r}")
@@ -90,9 +96,14 @@ def constriction_problem(*, fluid: str = "upper", n_r: int = 6, n_z: int = 24, o
              "lateral": lambda X: np.abs(X[0] - radius) < tol}
     for face in faces:
         cons.append(Constraint(held[0], where[face], held[1]))
+    unknown = set(extra_blocks) - {"rho_s", "rho0_c"}
+    if unknown:
+        raise ValueError(f"extra_blocks must be among ('rho_s', 'rho0_c'), got {sorted(unknown)}")
     return CoupledProblem(mesh=mesh, geometry="axisymmetric", order=order, model=model,
                           D_f=D_f, fields={"rho0_c": rho, "rho0_c_ini": rho,
-                                           "rho0_f_sat": rho}, constraints=cons)
+                                           "rho0_f_sat": rho}, constraints=cons,
+                          solute=Solute(D=1e-9) if "rho_s" in extra_blocks else None,
+                          collagen="rho0_c" in extra_blocks)
 
 
 def constriction_problem_3d(*, fluid: str = "upper", n_radial: int = 8, n_axial: int = 20,

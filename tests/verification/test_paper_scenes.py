@@ -257,3 +257,26 @@ def test_resnorms_quick_splits_as_the_register_says(tmp_path):
     assert (tmp_path / "resnorms.png").stat().st_size > 0
     with pytest.raises(SceneRunError, match="nothing to resume"):
         run_scene(load_scene("resnorms", quick=True), tmp_path, progress=False, resume=True)
+
+
+def test_a_scene_assembles_only_its_blocks_and_extra_ones_change_nothing():
+    """The constriction needs u, rho0^f, p; carrying a zero solute and a source-free
+    collagen as unknowns (what a solver that assembles everything would do) gives the
+    same solution to the Newton tolerance (1e-10 relative), at a cost measured by
+    ``python -m verification.bench_scenes``."""
+    from reference.coupling.march import march
+    from verification.constriction import constriction_problem
+
+    times = np.linspace(0.0, 0.5, 3)
+    out = {}
+    for extra in ((), ("rho_s", "rho0_c")):
+        pb = constriction_problem(n_r=3, n_z=12, extra_blocks=extra)
+        run = march(pb, pb.initial_state(rho0_f=500.0), times, solver="monolithic")
+        out[extra] = (pb.names, pb.layout.split(run.states[-1]))
+    (n1, a), (n2, b) = out[()], out[("rho_s", "rho0_c")]
+    assert n1 == ("u", "rho0_f", "p") and set(n2) == {"u", "rho0_f", "p", "rho_s", "rho0_c"}
+    assert np.max(np.abs(a["u"] - b["u"])) <= 1e-9 * np.max(np.abs(a["u"]))
+    assert np.max(np.abs(a["rho0_f"] - b["rho0_f"])) <= 1e-9 * 500.0
+    assert np.all(b["rho_s"] == 0.0) and np.allclose(b["rho0_c"], 500.0, rtol=1e-12)
+    with pytest.raises(ValueError, match="extra_blocks"):
+        constriction_problem(n_r=3, n_z=12, extra_blocks=("rho_x",))
