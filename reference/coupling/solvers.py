@@ -384,7 +384,8 @@ def _staggered_passes(problem, x, ctx, st, rec, t0, order, frozen, inner, max_it
 def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10,
                atol: float = 0.0, max_iter: int = 30, linear_solver="superlu",
                line_search: bool = False, drop: tuple = (), safeguard: str | None = "split",
-               fallback: str = "best", beta: float = 1.0) -> StepRecord:
+               fallback: str = "best", beta: float = 1.0,
+               stall: int | None = 8) -> StepRecord:
     """Newton on the full block Jacobian, safeguarded by the split at the cavitation kink.
 
     Each iteration solves K dx = -R (K: every block, ``drop`` leaves coupling blocks out,
@@ -399,7 +400,11 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
     ``safeguard=None`` accepts every full step (plain Newton; ``line_search`` halves a step
     that does not decrease ||R||_tau, up to 12 times); an inadmissible trial (inverted
     element, rho0^f <= 0) is always halved. ``fallback`` is accepted for backward
-    compatibility and ignored.
+    compatibility and ignored. ``stall``: give up (not converged) when ||R||_tau has not
+    fallen below its best value for ``stall`` iterations (None: run to ``max_iter``); a
+    step that is not going to converge then costs a quarter of the iterations before
+    ``march`` cuts dt (measured on the 12 x 48 constriction: failed attempts of 30
+    iterations took 40-70 s each, three quarters of the run).
 
     Why: with ``(cavitation)`` the fluid stress h(J^*) has a kink at J^* = 1 where its slope
     jumps from kappa^f = 1 GPa to 0 (register R4). On the constriction the solution has
@@ -447,9 +452,16 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
         rec.x = None
         return rec
     log(R)
+    best, best_it = w, 0
     for it in range(1, max_iter + 1):
         if w <= 1.0:
             rec.converged = True
+            break
+        if w < best:
+            best, best_it = w, it - 1
+        if stall is not None and it - 1 - best_it >= stall:
+            rec.notes.append(f"{it - 1}: stalled (no decrease of ||R||_tau below "
+                             f"{best:.2e} in {stall} iterations)")
             break
         rec.iterations = it
         dx = st.solve(jacobian(x), -np.concatenate([R[n] for n in names]))

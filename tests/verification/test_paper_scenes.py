@@ -280,3 +280,15 @@ def test_a_scene_assembles_only_its_blocks_and_extra_ones_change_nothing():
     assert np.all(b["rho_s"] == 0.0) and np.allclose(b["rho0_c"], 500.0, rtol=1e-12)
     with pytest.raises(ValueError, match="extra_blocks"):
         constriction_problem(n_r=3, n_z=12, extra_blocks=("rho_x",))
+
+
+@pytest.mark.parametrize("name", sorted(scene_files()))
+def test_every_shipped_scene_runs_its_quick_form(name, tmp_path):
+    """Each scene file's quick form runs to the end and writes its summary and figures."""
+    s = run_scene(load_scene(name, quick=True), tmp_path, progress=False)
+    assert (tmp_path / "summary.json").exists()
+    assert all(r["converged"] for r in s.get("steps", []))
+    for f in s["outputs"]["figures"]:
+        assert (tmp_path / f).stat().st_size > 0
+    assert ({Path(f).stem for f in s["outputs"]["figures"]}
+            == set(load_scene(name).meta.get("figures", [])))

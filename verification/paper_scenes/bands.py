@@ -1,7 +1,8 @@
 """Discretisation-error bands of a scene's headline quantities from a refinement triple.
 
-``convergence(scene, out_dir)`` runs the scene's mesh halved and doubled in each direction
-(``DIR/levels/x0.5``, ``DIR/levels/x2``; a completed level of exactly that scene is
+``convergence(scene, out_dir)`` runs the scene's mesh halved and doubled (its kind's
+``REFINE``: element counts multiplied by 0.5 and 2, element sizes divided by them;
+``DIR/levels/x0.5``, ``DIR/levels/x2``; a completed level of exactly that scene is
 reused, so an interrupted study continues), and returns, for every scalar headline
 quantity, the grid convergence index of the finest level (Roache: GCI = 1.25 |f_1 - f_2| /
 (2^p - 1), p observed from the triple) with the three values; an oscillating triple gets
@@ -63,31 +64,35 @@ def run_or_reuse(scene, out: Path, *, progress: bool = False) -> dict:
     return run_scene(scene, out, progress=progress)
 
 
-def mesh_keys(scene) -> tuple[str, ...]:
-    """The scene's refinement parameters: the mesh counts of its [mesh] table."""
-    return tuple(k for k in ("n_r", "n_z") if k in scene.params.get("mesh", {}))
+def refinement(scene) -> dict[str, str]:
+    """The scene's refinement parameters: ``{key of [mesh]: "count" | "size"}``, from its
+    kind's ``REFINE`` (counts are multiplied by the refinement factor, sizes divided)."""
+    from verification.paper_scenes.schema import KINDS
+
+    return dict(getattr(KINDS[scene.kind], "REFINE", {}))
 
 
 def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False) -> dict:
     """Bands of every scalar headline of ``base_summary`` (the run of ``scene`` itself)."""
     from verification.paper_scenes import load_scene
 
-    keys = mesh_keys(scene)
-    if not keys or "headline" not in base_summary:
-        raise ValueError(f"scene {scene.name} has no mesh counts or no headline quantities "
-                         f"to refine")
-    heads, counts = [], {k: [] for k in keys}
+    refine = refinement(scene)
+    if not refine or "headline" not in base_summary:
+        raise ValueError(f"scene {scene.name} declares no refinement parameters or has no "
+                         f"headline quantities to refine")
+    heads, counts = [], {k: [] for k in refine}
     for tag, f in LEVELS:
         over = dict(scene.overrides)
-        for k in keys:
-            n = max(1, int(round(scene.value("mesh", k) * f)))
+        for k, how in refine.items():
+            v = scene.value("mesh", k)
+            n = max(1, int(round(v * f))) if how == "count" else v / f
             over[f"mesh.{k}"] = n
             counts[k].append(n)
         lv = load_scene(scene.path, quick=scene.quick, overrides=over)
         heads.append(flat_scalars(run_or_reuse(lv, Path(out_dir) / "levels" / tag,
                                                progress=progress)["headline"]))
     base = flat_scalars(base_summary["headline"])
-    for k in keys:
+    for k in refine:
         counts[k].insert(1, scene.value("mesh", k))
     return {"levels": counts, "quantities": {
         k: gci(heads[0][k], base[k], heads[1][k]) for k in base

@@ -19,24 +19,28 @@ Mesh: a tensor product of quadrilaterals (Q1), uniform h_bulb on the box [0, e] 
 node lines), graded geometrically away from it to h_max, with a node line at Z = H/2 (the
 kink of eps).
 
-Oracle of figure ``eg3conc`` (pointwise ODE, no transport, J = 1): d rho^s/dt = -k_max
-rho_cell rho^s / (rho^s_m + rho^s), integrated exactly, rho^s(t) = rho^s_m W((rho^s_0 /
+Oracles of figure ``eg3conc``. (1) The pointwise ODE (no transport, J = 1): d rho^s/dt =
+-k_max rho_cell rho^s / (rho^s_m + rho^s), solved exactly, rho^s(t) = rho^s_m W((rho^s_0 /
 rho^s_m) exp((rho^s_0 - k_max rho_cell t) / rho^s_m)) (Lambert W), and its backward-Euler
-twin at the scene's dt (a quadratic per step); rho0^c - rho0^c_ini = rho^s_0 - rho^s(t).
-The first measures the whole error, the second removes the time discretisation and leaves
-diffusion, the L2 projection and the coupling. Headline (``summary.json``): the collagen
-range at the report time and where, the relative difference of (rho0^c - rho0^c_ini) to
-both oracles at the bulb's centre, near rho^s_0 = 0.5, in the background, and over all
-nodes (and away from the cusp and the kink); the mass balance (collagen produced + solute
-= initial solute + boundary inflow); the cell Peclet number |v| h / (2 D) with v = F M^f /
-rho0^f and h the longest edge; the axial displacement of the solute centroid (a ball of
-radius 2a around the bulb, relative to the solid) against sqrt(D t); max det F^gc - 1.
+twin at the scene's dt; rho0^c - rho0^c_ini = rho^s_0 - rho^s(t). (2) The bulb with
+diffusion and no mechanics, spherically symmetric (finite volumes in d, BE at the same dt):
+what the FE converges to as h -> 0; it shows what the ODE misses, the cusp lowered (-1.3 %
+at 0.05 s) and the kink fed by the bulb (+24 % of the background's small increase).
+Headline (``summary.json``): the collagen range at the report time and where; (rho0^c -
+rho0^c_ini) at the nodes against the three (centre, rho^s_0 = 0.5, the kink d = a, the
+background; the largest differences, and away from the cusp and the kink); the mass
+balance (collagen produced + solute = initial solute + boundary inflow); the cell Peclet
+number |v| h / (2 D), v = F M^f / rho0^f, h the longest edge; the axial displacement of
+the solute centroid (the ball d < 2a, relative to the solid) against sqrt(D t); max
+det F^gc - 1; J = det F at the quadrature points and per element (F-bar constrains only
+the element's dilatation: the pointwise J, which the solute's storage J rho^s uses, departs
+from 1 by ~1e-4 while the element means stay within 1e-7).
 """
 
 from __future__ import annotations
 
 import numpy as np
-from scipy.special import lambertw
+from scipy.special import wrightomega
 
 from verification.paper_scenes.schema import Param, SceneFileError, register_kind
 
@@ -95,7 +99,8 @@ SPEC = {
         "method": Param("str", "-", choices=("monolithic", "staggered", "accelerated")),
         "rtol": Param("float", "1", exclusive_minimum=0.0),
         "max_passes": Param("int", "1", minimum=1),
-        "linear_solver": Param("str", "-", choices=("superlu", "pardiso", "amg")),
+        "linear_solver": Param("str", "-", choices=("superlu", "pardiso", "amg", "auto"),
+                               help="auto: pardiso if installed, else superlu"),
     },
 }
 
@@ -104,10 +109,11 @@ SPEC = {
 def solute_ode(rho_s0, t: float, *, rho_cell: float, k_max: float, rho_s_m: float):
     """rho^s(t) of d rho^s/dt = -k_max rho_cell rho^s / (rho^s_m + rho^s), rho^s(0) =
     rho_s0 (kg/m^3, array): rho^s_m ln(rho^s/rho^s_0) + rho^s - rho^s_0 = -k_max rho_cell t,
-    solved by rho^s = rho^s_m W((rho^s_0/rho^s_m) exp((rho^s_0 - k_max rho_cell t)/rho^s_m))."""
+    solved by rho^s = rho^s_m W((rho^s_0/rho^s_m) exp((rho^s_0 - k_max rho_cell t)/rho^s_m))
+    (Lambert W), evaluated as the Wright omega function of the logarithm of the argument
+    (no overflow); rho_s0 > 0."""
     s0 = np.asarray(rho_s0, float)
-    arg = (s0 / rho_s_m) * np.exp((s0 - k_max * rho_cell * t) / rho_s_m)
-    return rho_s_m * lambertw(arg).real
+    return rho_s_m * wrightomega(np.log(s0 / rho_s_m) + (s0 - k_max * rho_cell * t) / rho_s_m).real
 
 
 def solute_ode_be(rho_s0, dt: float, steps: int, *, rho_cell: float, k_max: float,
@@ -120,6 +126,41 @@ def solute_ode_be(rho_s0, dt: float, steps: int, *, rho_cell: float, k_max: floa
         b = rho_s_m + dt * k_max * rho_cell - s
         s = 2.0 * rho_s_m * s / (b + np.sqrt(b * b + 4.0 * rho_s_m * s))   # no cancellation
     return s
+
+
+def spherical_reference(*, radius: float, centre_value: float, background: float, D: float,
+                        dt: float, steps: int, rho_cell: float, k_max: float, rho_s_m: float,
+                        extent: float, dr: float):
+    """(d, rho0^c - rho0^c_ini) of the bulb with diffusion and no mechanics: the solute
+    balance d rho^s/dt = D (rho^s'' + 2 rho^s'/d) + pi^s in the ball d < extent (spherical
+    symmetry: the bulb on the axis, exact while sqrt(D t) << the distance to the nearest
+    face; no flux at d = extent), finite volumes of width dr on nodes d_i = i dr, BE at the
+    scene's dt with Newton per step; collagen d rho0^c/dt = -pi^s at each node. The FE's
+    collagen should converge to it as h -> 0 (the ODE oracle has no diffusion)."""
+    import scipy.sparse as sp
+    from scipy.sparse.linalg import spsolve
+
+    d = np.arange(int(round(extent / dr)) + 1) * dr
+    faces = np.concatenate([[0.0], 0.5 * (d[:-1] + d[1:]), [d[-1]]])
+    V = (faces[1:] ** 3 - faces[:-1] ** 3) / 3.0                  # per steradian
+    T = D * faces[1:-1] ** 2 / dr
+    diag = np.zeros(d.size)
+    diag[:-1] += T
+    diag[1:] += T
+    L = sp.diags([diag, -T, -T], [0, 1, -1], format="csc")
+    K, m = k_max * rho_cell, rho_s_m
+    s = initial_solute(d, radius=radius, centre_value=centre_value, background=background)
+    c = np.zeros_like(s)
+    for _ in range(steps):
+        s_n = s.copy()
+        for _ in range(30):
+            R = V * (s - s_n) / dt + L @ s + V * K * s / (m + s)
+            ds = spsolve(sp.diags(V / dt + V * K * m / (m + s) ** 2, format="csc") + L, -R)
+            s = s + ds
+            if np.max(np.abs(ds)) <= 1e-14 * centre_value:
+                break
+        c = c + dt * K * s / (m + s)
+    return d, c
 
 
 def initial_solute(d, *, radius: float, centre_value: float, background: float):
@@ -228,6 +269,9 @@ def _check(scene) -> None:
 class BolusKind:
     """Build, observe and report a bolus scene (module docstring)."""
 
+    REFINE = {"h_bulb": "size", "h_max": "size"}
+    """The mesh parameters a refinement study varies (``bands``)."""
+
     def __init__(self, scene):
         import skfem
 
@@ -279,7 +323,11 @@ class BolusKind:
         self.h_e = np.max(edges, axis=0)                                # longest edge (e,)
         sol = scene.values("solver")
         self.solver = sol["method"]
-        self.options = {"linear_solver": sol["linear_solver"], "rtol": sol["rtol"]}
+        ls = sol["linear_solver"]
+        if ls == "auto":
+            from reference.fem.linsolve import pardiso_available
+            ls = "pardiso" if pardiso_available() else "superlu"
+        self.options = {"linear_solver": ls, "rtol": sol["rtol"]}
         if sol["method"] != "monolithic":
             self.options["max_passes"] = sol["max_passes"]
 
@@ -393,37 +441,59 @@ class BolusKind:
         return fields_at[keys[0]] if keys else None
 
     def oracle_comparison(self, pts, increase, t: float) -> dict:
-        """(rho0^c - rho0^c_ini) at the nodes against both oracles (module docstring)."""
+        """(rho0^c - rho0^c_ini) at the nodes against the ODE oracle, its BE twin and the
+        spherical reference with diffusion (module docstring), at the bulb's centre, the
+        node nearest rho^s_0 = 0.5 and the kink d = a (on the axis above the centre), in
+        the background (the axis at H/2), and the largest differences."""
         R, Z = pts[:, 0], pts[:, 1]
         s0 = self.rho_s0(R, Z)
         dt = self.scene.value("time", "dt")
+        n = int(round(t / dt))
         ode = s0 - solute_ode(s0, t, **self.rxn)
-        be = s0 - solute_ode_be(s0, dt, int(round(t / dt)), **self.rxn)
-        rel_ode, rel_be = increase / ode - 1.0, increase / be - 1.0
+        be = s0 - solute_ode_be(s0, dt, n, **self.rxn)
         d = np.hypot(R, Z - self.z_bulb)
+        d1, c1 = self.reference_1d(t)
+        ref = np.interp(d, d1, c1)
+        rel = {"ode": increase / ode - 1.0, "ode_be": increase / be - 1.0,
+               "reference_1d": increase / ref - 1.0}
         axis = np.flatnonzero((R < 1e-9 * self.H) & (Z >= self.z_bulb))
         mid = np.flatnonzero(R < 1e-9 * self.H)
         picks = {"centre": axis[np.argmin(d[axis])],
                  "rho_s0_0.5": axis[np.argmin(np.abs(s0[axis] - 0.5))],
+                 "kink": axis[np.argmin(np.abs(d[axis] - self.a))],
                  "background": mid[np.argmin(np.abs(Z[mid] - self.H / 2))]}
 
         def at(i):
             return {"where_m": [float(R[i]), float(Z[i])], "rho_s0": float(s0[i]),
                     "fe": float(increase[i]), "ode": float(ode[i]), "ode_be": float(be[i]),
-                    "rel_diff_ode": float(rel_ode[i]), "rel_diff_be": float(rel_be[i])}
-        delta = max(3.0 * np.sqrt(self.D * t), 2.0 * self.h_bulb)
-        smooth = (d > delta) & (np.abs(d - self.a) > delta)
+                    "reference_1d": float(ref[i]),
+                    **{f"rel_diff_{k}": float(v[i]) for k, v in rel.items()}}
 
-        def worst(rel, mask):
-            i = np.flatnonzero(mask)[np.argmax(np.abs(rel[mask]))]
-            return {"value": float(rel[i]), "where_m": [float(R[i]), float(Z[i])],
+        def worst(r, mask):
+            i = np.flatnonzero(mask)[np.argmax(np.abs(r[mask]))]
+            return {"value": float(r[i]), "where_m": [float(R[i]), float(Z[i])],
                     "rho_s0": float(s0[i])}
+        delta = float(max(3.0 * np.sqrt(self.D * t), 2.0 * self.h_bulb))
+        smooth = (d > delta) & (np.abs(d - self.a) > delta)
+        every = np.ones(d.size, dtype=bool)
         return {**{k: at(i) for k, i in picks.items()},
-                "max_rel_diff_ode": worst(rel_ode, np.ones_like(smooth)),
-                "max_rel_diff_be": worst(rel_be, np.ones_like(smooth)),
+                "max_rel_diff_ode": worst(rel["ode"], every),
+                "max_rel_diff_ode_be": worst(rel["ode_be"], every),
+                "max_rel_diff_reference_1d_near_bulb": worst(rel["reference_1d"], d < 2 * self.a),
                 "away_from_cusp_and_kink": {"distance_m": delta,
-                                            "max_rel_diff_ode": worst(rel_ode, smooth),
-                                            "max_rel_diff_be": worst(rel_be, smooth)}}
+                                            "max_rel_diff_ode": worst(rel["ode"], smooth),
+                                            "max_rel_diff_ode_be": worst(rel["ode_be"], smooth)},
+                "reference_1d_grid": {"dr_m": float(d1[1]), "extent_m": float(d1[-1])}}
+
+    def reference_1d(self, t: float):
+        """:func:`spherical_reference` of this scene at time t (the scene's dt), in the ball
+        reaching the nearest face, dr = min(0.5 um, h_bulb / 10)."""
+        dt = self.scene.value("time", "dt")
+        return spherical_reference(
+            radius=self.a, centre_value=self.solute["centre_value"],
+            background=self.solute["background"], D=self.D, dt=dt, steps=int(round(t / dt)),
+            extent=min(self.R0, self.z_bulb, self.H - self.z_bulb),
+            dr=min(0.5e-6, self.h_bulb / 10), **self.rxn)
 
     def headline(self, fields_at: dict, history: dict) -> dict:
         """Headline quantities (module docstring) from the fields and the history."""
@@ -433,13 +503,16 @@ class BolusKind:
         out: dict = {"report_time_s": t_fig}
         fr = self._fields_near(fields_at, t_fig)
         if fr is not None:
-            pts, cells, point, cell = fr
+            pts, _, point, cell = fr
             inc = np.asarray(point["collagen_increase"])
             out["collagen"] = _extremes(np.asarray(point["rho0_c"]), pts[:, :2], "kg/m^3")
             out["collagen_increase"] = _extremes(inc, pts[:, :2], "kg/m^3")
             out["oracle"] = self.oracle_comparison(pts, inc, t_fig)
             out["max_det_Fgc_minus_1"] = float(np.max(point["rho0_c"]) / self.c_ini - 1.0)
-            out["J"] = {"min": float(np.min(cell["J"][0])), "max": float(np.max(cell["J"][0]))}
+            out["J"] = {"element_mean_min": float(np.min(cell["J"][0])),
+                        "element_mean_max": float(np.max(cell["J"][0]))}
+        out.setdefault("J", {}).update(quadrature_min=float(h["J_min"][i]),
+                                       quadrature_max=float(h["J_max"][i]))
         s_init = h["solute_mass"][0]
         inflow = float(np.sum(h["solute_inflow"][:i + 1]))
         defect = h["collagen_produced"][i] + h["solute_mass"][i] - s_init - inflow
@@ -479,12 +552,11 @@ class BolusKind:
         t_fig = self.scene.value("time", "figure_time")
         written = []
         for label in self.scene.meta.get("figures", []):
-            fr = self._fields_near(fields_at, 0.0 if label == "eg3ini" else t_fig)
+            fr = self._fields_near(fields_at, t_fig)     # eg3ini: its rho_s_initial
             if label != "eg3menten" and fr is None:
-                fr = self._fields_near(fields_at, t_fig)     # eg3ini from the nodal profile
-                if fr is None:
-                    continue
-            fig, axes = plt.subplots(1, 1 if label == "eg3menten" else 2, figsize=(9, 4.8))
+                continue
+            n_ax = {"eg3menten": 1, "eg3ini": 2, "eg3conc": 3}[label]
+            fig, axes = plt.subplots(1, n_ax, figsize=(4.5 * n_ax, 4.8))
             if label == "eg3menten":
                 s = np.linspace(0.0, 1.0, 201)
                 axes.plot(s, collagen_source(s, **self.rxn))
@@ -512,9 +584,12 @@ class BolusKind:
                         ax.set_aspect("equal")
                     ax.set_xlabel("R (mm)")
                     ax.set_ylabel("Z (mm)")
-                fig.colorbar(c, ax=axes[1], label=name)
+                fig.colorbar(c, ax=axes[1], label=name, format="%.3f")
                 axes[0].set_title(f"{label}: {self.scene.name}", fontsize=10)
                 axes[1].set_title("near the bulb", fontsize=10)
+                if label == "eg3conc":
+                    self._axis_profile(axes[2], pts, np.asarray(point["collagen_increase"]),
+                                       t_fig)
             fig.text(0.01, 0.01, caption, fontsize=6, wrap=True)
             fig.tight_layout(rect=(0, 0.05, 1, 1))
             path = str(out_dir / f"{label}.png")
@@ -522,6 +597,24 @@ class BolusKind:
             plt.close(fig)
             written.append(path)
         return written
+
+    def _axis_profile(self, ax, pts, increase, t: float) -> None:
+        """rho0^c - rho0^c_ini on the axis near the bulb: the FE nodes, the ODE oracle and
+        the spherical reference with diffusion."""
+        on = np.flatnonzero((pts[:, 0] < 1e-9 * self.H)
+                            & (np.abs(pts[:, 1] - self.z_bulb) < 2 * self.a))
+        on = on[np.argsort(pts[on, 1])]
+        Z = pts[on, 1]
+        s0 = self.rho_s0(0.0 * Z, Z)
+        d1, c1 = self.reference_1d(t)
+        ax.plot(1e3 * Z, increase[on], "o", ms=3, label="FE nodes")
+        ax.plot(1e3 * Z, s0 - solute_ode(s0, t, **self.rxn), "-", label="ODE (no transport)")
+        ax.plot(1e3 * Z, np.interp(np.abs(Z - self.z_bulb), d1, c1), "--",
+                label="1D spherical, with diffusion")
+        ax.set_xlabel("Z on the axis (mm)")
+        ax.set_ylabel("rho0^c - rho0^c_ini (kg/m^3)")
+        ax.set_title(f"axis, t = {t:g} s", fontsize=10)
+        ax.legend(fontsize=7)
 
 
 def _extremes(values: np.ndarray, where: np.ndarray, unit: str) -> dict:

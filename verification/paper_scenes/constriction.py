@@ -101,6 +101,9 @@ def dt_grid(scene) -> np.ndarray:
 class ConstrictionKind:
     """Build, observe and report a constriction scene (module docstring)."""
 
+    REFINE = {"n_r": "count", "n_z": "count"}
+    """The mesh parameters a refinement study varies (``bands``)."""
+
     figures_known = ("topdisp", "eg2flux", "eg2conc", "lowerbound")
 
     def __init__(self, scene):
