@@ -205,7 +205,46 @@ def _row_reference_bath(r):
             "alone), not in the coupled solution")
 
 
+def _row_eg3conc(r):
+    h = _h(r, "bolus")
+    c, o = h["collagen"], h["oracle"]
+    return (f"collagen {c['min']:.6f} to {c['max']:.6f} kg/m^3 at t = 0.05 s; the centre's "
+            f"increase {o['centre']['fe']:.4g} against the pointwise Michaelis-Menten ODE "
+            f"{o['centre']['ode']:.4g} ({100 * o['centre']['rel_diff_ode']:+.2f} %) and a 1D "
+            f"spherical diffusion reference {o['centre']['reference_1d']:.4g} "
+            f"({100 * o['centre']['rel_diff_reference_1d']:+.2f} %)", "not comparable",
+            "the figure's colour bar is not in the source (scenes.md 0); the range agrees "
+            "with the oracle's expected 500.009-500.042 (scenes.md 3.5)")
+
+
+def _row_bolus_advection(r):
+    h = _h(r, "bolus")
+    ratio = h["solute_centroid"]["ratio"]
+    pe = h["peclet"]["max"]
+    return (f"solute centroid moves {h['solute_centroid']['dz_m']:.2g} m relative to the "
+            f"solid in 0.05 s, {ratio:.2g} of sqrt(D t); largest cell Peclet number {pe:.2g}",
+            "agree" if ratio < 1e-2 and pe < 1e-2 else "differ",
+            "criterion: drift below 1 % of the diffusion length and Peclet << 1")
+
+
+def _row_bolus_growth(r):
+    g = _h(r, "bolus")["max_det_Fgc_minus_1"]
+    return (f"largest det F^gc - 1 at t = 0.05 s: {g:.2g}", "agree" if g < 1e-3 else "differ",
+            "criterion: below 1e-3 (a 'nominal' growth); the total is bounded by the initial "
+            "solute mass (scenes.md 3.5)")
+
+
 ROWS = [
+    Row("bolus", "figure eg3conc",
+        "Collagen concentration at t = 5e-2 s (field, no numbers).", "R7, R9, R40",
+        _row_eg3conc),
+    Row("bolus", "section enzyme_kinetics_eg (text)",
+        "The solute diffuses locally, but displays no observable advection along the fluid; "
+        "the transport of the solute is diffusion dominated.", "R9, R10, R50",
+        _row_bolus_advection),
+    Row("bolus", "section enzyme_kinetics_eg (text)",
+        "The enzyme-kinetics model results in a small source term for collagen production, "
+        "and we observe nominal growth.", "R7", _row_bolus_growth),
     Row("constriction-upper", "section pinching (text)",
         "The current concentrations do not change for this boundary value problem.",
         "R3, R4, N4", _row_concentration),

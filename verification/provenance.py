@@ -62,11 +62,33 @@ def source_revision(package_dir: Path | str | None = None) -> dict:
     return out
 
 
+def build_revision() -> dict | None:
+    """The revision recorded when this copy was built (``setup.py``'s build hook writes
+    ``reference/_build_info.py`` into an installed copy), or None (a source checkout, or a
+    build outside a checkout)."""
+    try:
+        from reference import _build_info
+    except ImportError:
+        return None
+    if _build_info.GIT_REVISION is None:
+        return None
+    return {"git_revision": _build_info.GIT_REVISION, "git_dirty": _build_info.GIT_DIRTY,
+            "revision_source": "recorded at build"}
+
+
 @functools.cache
 def running_revision() -> dict:
     """:func:`source_revision` of the running code, taken once per process (call it before
-    a long run so that an edit made while it runs is not attributed to it)."""
-    return source_revision()
+    a long run so that an edit made while it runs is not attributed to it); for an
+    installed copy, the revision its build recorded (:func:`build_revision`)."""
+    out = source_revision()
+    if out["git_revision"] is None:
+        built = build_revision()
+        if built is not None:
+            out.update(built)
+    else:
+        out["revision_source"] = "git checkout"
+    return out
 
 
 def git_revision() -> str | None:

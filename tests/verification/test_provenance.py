@@ -73,3 +73,26 @@ def test_record_has_dependency_versions():
         assert rec["dependencies"][name], name
     assert {"git_revision", "git_dirty", "version", "python", "created_utc"} <= set(rec)
     assert rec["study"] == "x"
+
+
+def test_an_installed_copy_reports_the_revision_its_build_recorded(monkeypatch):
+    """``pip install .`` runs setup.py's build hook, which writes reference/_build_info.py;
+    a copy that is not a checkout then reports that revision (and says where it came
+    from); with nothing recorded it stays None (control)."""
+    import sys
+    import types
+
+    from verification import provenance as pv
+
+    def not_a_checkout(package_dir=None):
+        return {"git_revision": None, "git_dirty": None, "source_dir": "/site-packages"}
+    monkeypatch.setattr(pv, "source_revision", not_a_checkout)
+    for rev, dirty, expect in (("0123abc", False, "0123abc"), (None, None, None)):
+        info = types.ModuleType("reference._build_info")
+        info.GIT_REVISION, info.GIT_DIRTY = rev, dirty
+        monkeypatch.setitem(sys.modules, "reference._build_info", info)
+        pv.running_revision.cache_clear()
+        out = pv.running_revision()
+        assert out["git_revision"] == expect
+        assert (out.get("revision_source") == "recorded at build") == (rev is not None)
+    pv.running_revision.cache_clear()
