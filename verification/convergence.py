@@ -268,26 +268,40 @@ class StudyResult:
 
         x = self.sizes()
         many = len(self.levels[0].errors) > 2        # the legend then goes beside the axes
-        fig, ax = plt.subplots(figsize=(8.0 if many else 5.5, 4.2))
+        fig, ax = plt.subplots(figsize=(9.5 if many else 7.0, 4.4))
         for norm in self.levels[0].errors:
             e = np.array([lv.errors[norm] for lv in self.levels])
             p_obs = self.observed_order.get(norm, fitted_order(x, e))
-            tag = "" if norm in self.expected_order else ", not asserted"
-            (line,) = ax.loglog(x, e, "o-", label=f"{norm} (obs. {p_obs:.2f}{tag})")
             if norm in self.expected_order:
-                p = self.expected_order[norm]
-                ax.loglog(x, e[-1] * (x / x[-1]) ** p, "--", color=line.get_color(), lw=0.8,
-                          label=f"slope {p:g}")
-        ax.set_xlabel("dt" if self.refine == "dt" else "h")
+                p, tol = self.expected_order[norm], self.tolerance.get(norm, np.nan)
+                cap = self.finest_cap.get(norm)
+                ok = abs(p_obs - p) <= tol and (cap is None or e[-1] <= cap)
+                label = (f"{norm}: obs. {p_obs:.2f}, expected {p:g} +/- {tol:g}"
+                         + (f", finest <= {cap:.2g}" if cap is not None else "")
+                         + (" (pass)" if ok else " (FAIL)"))
+            else:
+                label = f"{norm}: obs. {p_obs:.2f} (not asserted)"
+            (line,) = ax.loglog(x, e, "o-", label=label)
+            if norm in self.expected_order:
+                # the expected slope beside the data (a third of the finest error below
+                # it), not on top of it; the cap on the finest error as a marker
+                ax.loglog(x, e[-1] / 3.0 * (x / x[-1]) ** p, ":", color=line.get_color(),
+                          lw=1.0)
+                ax.annotate(f"{p:g}", (x[0], e[-1] / 3.0 * (x[0] / x[-1]) ** p),
+                            color=line.get_color(), fontsize=7, ha="left", va="top")
+                if cap is not None:
+                    ax.plot([x[-1]], [cap], "v", color=line.get_color(), ms=5, mfc="none")
+        ax.plot([], [], "k:", lw=1.0, label="expected slope (dotted, labelled), beside the data")
+        ax.plot([], [], "kv", mfc="none", ms=5, label="cap on the finest error")
+        ax.set_xlabel("dt (s)" if self.refine == "dt"
+                      else "h (element size, in the study's length unit)")
         # one labelled tick per level (the default minor labels 3x10^-2, 4x10^-2 collide)
         ax.set_xticks(x, [f"{v:.3g}" for v in x])
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_ylabel("error")
-        ax.set_title(self.study, fontsize=9)
-        if many:
-            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
-        else:
-            ax.legend(fontsize=7)
+        ax.set_ylabel("error norm (the field's units)")
+        verdict = "pass" if self.passed else "FAIL"
+        ax.set_title(f"{self.study}: {verdict}", fontsize=9)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
         ax.grid(True, which="both", lw=0.3)
         fig.tight_layout()
         save_figure_atomic(fig, path)
