@@ -268,18 +268,39 @@ def _plot(records, path):
 
     cases = [c for c in dict.fromkeys(r["case"] for r in records) if any(
         "profile_x" in r for r in records if r["case"] == c)]
-    fig, axes = plt.subplots(1, max(1, len(cases)), figsize=(5 * max(1, len(cases)), 4))
-    axes = np.atleast_1d(axes)
-    for ax, case in zip(axes, cases):
+    n = max(1, len(cases))
+    # top row: the profiles (they agree to plotting accuracy); bottom row: FiPy minus ours
+    # per scheme with the pass tolerance, so that each scheme is distinguishable
+    fig, axes = plt.subplots(2, n, figsize=(5 * n, 6.5), sharex="col",
+                             gridspec_kw={"height_ratios": [3, 2]})
+    axes = np.asarray(axes).reshape(2, n)
+    styles = ["-", "--", "-.", ":"]
+    for j, case in enumerate(cases):
+        ax, dx = axes[0, j], axes[1, j]
         rs = [r for r in records if r["case"] == case and "profile_x" in r]
         mine = case in ("steady-layer-source", "transient-mm")
-        ax.plot(rs[0]["profile_x"], rs[0]["profile_ours"], "k-", lw=2,
+        fluid = not mine
+        unit = "rho^f (kg/m^3)" if fluid else "rho^s (nondimensional)"
+        x = np.asarray(rs[0]["profile_x"])
+        ax.plot(x, rs[0]["profile_ours"], "k-", lw=2.5, alpha=0.5,
                 label="ours (P2 SUPG)" if mine else "ours")
-        for r in rs:
-            ax.plot(r["profile_x"], r["profile_fipy"], "--", lw=1, label=f"FiPy {r['scheme']}")
+        for i, r in enumerate(rs):
+            ax.plot(r["profile_x"], r["profile_fipy"], styles[i % 4], lw=1,
+                    label=f"FiPy {r['scheme']}")
+            d = np.asarray(r["profile_fipy"]) - np.asarray(r["profile_ours"])
+            (line,) = dx.plot(r["profile_x"], d, styles[i % 4], lw=1,
+                              label=f"{r['scheme']}: max {r['agreement']:.1e} "
+                                    f"(tol. {r['tolerance']:.1e}"
+                                    f"{', pass' if r['passed'] else ', FAIL'})")
+            dx.axhline(r["tolerance"], color=line.get_color(), lw=0.5, alpha=0.6)
+            dx.axhline(-r["tolerance"], color=line.get_color(), lw=0.5, alpha=0.6)
         ax.set_title(f"{case} ({rs[0]['n_cells']} cells)", fontsize=9)
-        ax.set_xlabel("x")
+        ax.set_ylabel(unit)
         ax.legend(fontsize=7)
+        dx.set_ylabel("FiPy - ours")
+        dx.set_xlabel("x (m)" if fluid else "x (nondimensional)")
+        dx.legend(fontsize=6)
+        dx.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
     fig.tight_layout()
     save_figure_atomic(fig, path)
     plt.close(fig)
