@@ -260,4 +260,5 @@ def manufactured_coupled(geometry: str, fluid: str = "upper", *,
         level_set=_callable([s], args),
         first_piola=with_t(mech.first_piola),
         fields=all_fields, symbols=(tuple(X), T), mechanics=mech,
-        exprs={"u": u, "rho0_f": rho0_f, "p": p, "M": M, "div_M": div_M, "rho0_c": rho0_c})
+        exprs={"u": u, "rho0_f": rho0_f, "p": p, "M": M, "div_M": div_M, "rho0_c": rho0_c,
+               "forcing": forcing, "jump": jump})

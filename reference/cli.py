@@ -10,6 +10,8 @@
                   [--resume DIR] [--convergence] [--quiet]
     growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
+    growthref mms export --list | STUDY [--format json|python|c] --out DIR
+                                        a study's manufactured problem, for other codes
 
 Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
 2 usage or bad input (unknown name, bad option, an output path that cannot be written,
@@ -350,6 +352,32 @@ def _run_scene_file(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_mms(args: argparse.Namespace) -> int:
+    """``mms export``: a study's manufactured problem as JSON, a numpy module or C."""
+    from verification.mms_export import NOT_EXPORTABLE, exporters, export
+
+    table = exporters()
+    if args.list:
+        for name, (family, _) in table.items():
+            print(f"{name:<40} {family}")
+        for name, why in NOT_EXPORTABLE.items():
+            print(f"not exportable: {name}: {why}", file=sys.stderr)
+        return EXIT_OK
+    if not args.study:
+        raise UsageError("mms export: name a study (`growthref mms export --list`)")
+    if args.study not in table:
+        why = NOT_EXPORTABLE.get(args.study)
+        raise UsageError(f"study {args.study!r} is not exportable: {why}" if why else
+                         f"unknown study {args.study!r}; `growthref mms export --list` "
+                         f"lists the exportable ones")
+    if args.out is None:
+        raise UsageError("mms export: --out DIR is required")
+    check_output_dir(args.out, "--out")
+    for path in export(args.study, args.format, args.out):
+        _wrote(path)
+    return EXIT_OK
+
+
 # ----------------------------------------------------------------- entry point
 
 
@@ -401,6 +429,16 @@ def _parser() -> argparse.ArgumentParser:
                    help="the output directory (scene files: default out/NAME/)")
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("mms", help="export a study's manufactured problem for other codes")
+    p.add_argument("action", choices=["export"], help="export (the only action)")
+    p.add_argument("study", nargs="?", help="a study of `growthref mms export --list`")
+    p.add_argument("--list", action="store_true", help="list the exportable studies")
+    p.add_argument("--format", choices=["json", "python", "c"], default="json",
+                   help="json (expressions, symbols, units, parameters), python (a numpy "
+                        "module) or c (a header and a source); default json")
+    p.add_argument("--out", metavar="DIR", help="the output directory")
+    p.set_defaults(func=_cmd_mms)
     return parser
 
 
