@@ -10,6 +10,8 @@
                   [--resume DIR] [--convergence] [--quiet]
     growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
+    growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE
+                  [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH|-] [--plot PATH]
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
                                         a study's manufactured problem, for other codes
 
@@ -352,6 +354,37 @@ def _run_scene_file(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_compare(args: argparse.Namespace) -> int:
+    """Another code's output against a manufactured study or a cross-check case
+    (``verification.compare``): exit 0 agrees, 1 does not, 2 bad input."""
+    from verification import compare as cmp
+
+    _check_outputs(args)
+    try:
+        field_map = cmp.parse_field_map(args.field)
+        snaps = [s for path in args.results for s in cmp.read_result(path, args.time)]
+        ref = cmp.reference(args.against)
+        report = cmp.compare(snaps, ref, field_map, args.tol)
+    except cmp.CompareInputError as exc:
+        raise UsageError(str(exc)) from None
+    from verification.provenance import provenance
+
+    report["provenance"] = provenance(command="compare", against=args.against,
+                                      results=args.results, tol=args.tol)
+    with _record_streams(args.json):
+        for line in cmp.text(report):
+            print(line)
+        if args.json:
+            from verification.convergence import write_json_atomic
+
+            write_json_atomic(args.json, report)
+            _wrote(args.json)
+        if args.plot:
+            cmp.plot(report, snaps, ref, args.plot)
+            _wrote(args.plot)
+    return EXIT_OK if report["agrees"] else EXIT_FAILED
+
+
 def _cmd_mms(args: argparse.Namespace) -> int:
     """``mms export``: a study's manufactured problem as JSON, a numpy module or C."""
     from verification.mms_export import NOT_EXPORTABLE, exporters, export
@@ -429,6 +462,18 @@ def _parser() -> argparse.ArgumentParser:
                    help="the output directory (scene files: default out/NAME/)")
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_run)
+
+    p = sub.add_parser("compare", help="hold another code's output against ours")
+    p.add_argument("results", nargs="+", metavar="RESULT",
+                   help="CSV (x[,y,z][,t], fields), a mesh file meshio reads, or a .pvd")
+    p.add_argument("--against", required=True, metavar="STUDY|crosscheck:CASE")
+    p.add_argument("--field", action="append", default=[], metavar="NAME=OURS[:UNIT]")
+    p.add_argument("--time", type=float, default=None, help="the results' time (s)")
+    p.add_argument("--tol", type=float, default=0.0,
+                   help="absolute tolerance added to our own error band")
+    p.add_argument("--json", metavar="PATH", help=json_help)
+    p.add_argument("--plot", metavar="PATH", help=plot_help)
+    p.set_defaults(func=_cmd_compare)
 
     p = sub.add_parser("mms", help="export a study's manufactured problem for other codes")
     p.add_argument("action", choices=["export"], help="export (the only action)")

@@ -1,0 +1,358 @@
+"""``growthref compare``: another code's output held against ours.
+
+    growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE
+        [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH] [--plot PATH]
+
+RESULT: a CSV with a header row (columns ``x``, then ``y``, ``z`` as the geometry needs,
+``t`` where the problem is time-dependent, then one column per field), or any mesh file
+meshio reads (VTU, XDMF, ...; point data), or a ParaView ``.pvd`` time series of them.
+``--field NAME=OURS[:UNIT]`` maps a column / point-data array NAME of the result to our
+quantity OURS, optionally stating its unit, which must be ours (no conversion: a mismatch
+is an error); without ``--field`` every column that has the name of one of our
+quantities is compared.
+
+The reference (``--against``):
+- a manufactured study of ``growthref converge --list`` (its exact fields, from the same
+  sympy expressions the study uses: ``verification.mms_export``); our error band is 0;
+- ``crosscheck:steady-layer-source`` (the exact solution of the FiPy cross-check's steady
+  case) or ``crosscheck:transient-mm`` (our P2 SUPG BDF2 solution on 729 elements at
+  t = 0.1, with its Richardson error estimate from 243 elements as our band).
+
+Reported per field: the maximum difference and where it is; the L2 difference (the FE
+norm of the difference's P1/Q1 interpolant for a mesh; the root mean square over the
+points for a CSV) and, for nodal data on a mesh, the H1 semi-norm; agreement when the
+maximum difference is at most ``--tol`` plus our band. For several results (successive
+meshes of the other code), its observed order from the maximum differences against
+h = extent / n_points^(1/dim). Exit 0 when every field of every result agrees, 1 when not,
+2 on bad input (a missing field, mismatched units, points outside our domain, a
+time-dependent reference without times: each named).
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+
+class CompareInputError(ValueError):
+    """Bad input to ``compare``: named file, field, unit or point (exit code 2)."""
+
+
+@dataclass
+class Snapshot:
+    source: str
+    points: np.ndarray                       # (n, dim)
+    t: float | None
+    fields: dict[str, np.ndarray]            # name -> (n,) or (n, k)
+    mesh: object | None = None               # meshio.Mesh when read from a mesh file
+
+
+@dataclass
+class Reference:
+    name: str
+    dim: int
+    bounds: tuple
+    quantities: dict                         # ours -> (f(X (dim, n), t) -> (n,) | (k, n), unit)
+    time_dependent: bool
+    band: dict = field(default_factory=dict)  # ours -> our error band (same units)
+    note: str = ""
+
+
+# ------------------------------------------------------------------ reading results
+def read_result(path: str, time: float | None = None) -> list[Snapshot]:
+    p = Path(path)
+    if not p.exists():
+        raise CompareInputError(f"{path}: no such file")
+    ext = p.suffix.lower()
+    if ext == ".csv":
+        return [_read_csv(p, time)]
+    if ext == ".pvd":
+        root = ET.parse(p).getroot()
+        out = []
+        for ds in root.iter("DataSet"):
+            f = p.parent / ds.get("file")
+            out += [_read_mesh(f, float(ds.get("timestep")))]
+        if not out:
+            raise CompareInputError(f"{path}: no DataSet entries")
+        return out
+    return [_read_mesh(p, time)]
+
+
+def _read_csv(p: Path, time: float | None) -> Snapshot:
+    with open(p, newline="") as fh:
+        rows = list(csv.reader(fh))
+    if not rows or "x" not in rows[0]:
+        raise CompareInputError(f"{p}: expected a header row starting with column 'x' "
+                                f"(then y, z as needed, t if time-dependent, then fields)")
+    head = [h.strip() for h in rows[0]]
+    try:
+        data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
+    except ValueError as exc:
+        raise CompareInputError(f"{p}: a value is not a number ({exc})") from None
+    if data.ndim != 2 or data.shape[1] != len(head):
+        raise CompareInputError(f"{p}: every row must have {len(head)} values")
+    cols = {h: data[:, i] for i, h in enumerate(head)}
+    coords = [c for c in ("x", "y", "z") if c in cols]
+    pts = np.stack([cols[c] for c in coords], axis=1)
+    t = time
+    if "t" in cols:
+        ts = np.unique(cols["t"])
+        if ts.size != 1:
+            raise CompareInputError(f"{p}: column t holds {ts.size} times; give one time "
+                                    f"per file (or a .pvd series)")
+        t = float(ts[0])
+    fields = {h: cols[h] for h in head if h not in ("x", "y", "z", "t")}
+    return Snapshot(str(p), pts, t, fields)
+
+
+def _read_mesh(p: Path, time: float | None) -> Snapshot:
+    import meshio
+
+    try:
+        m = meshio.read(p)
+    except Exception as exc:                 # meshio raises many kinds
+        raise CompareInputError(f"{p}: meshio cannot read it ({exc})") from None
+    pts = np.asarray(m.points, dtype=float)
+    # drop trailing coordinates that are zero everywhere (a 1D or 2D mesh stored in 3D)
+    dim = pts.shape[1]
+    while dim > 1 and np.all(pts[:, dim - 1] == 0.0):
+        dim -= 1
+    return Snapshot(str(p), pts[:, :dim], time,
+                    {k: np.asarray(v, dtype=float) for k, v in m.point_data.items()}, m)
+
+
+# ------------------------------------------------------------------ references
+def reference(target: str) -> Reference:
+    if target.startswith("crosscheck:"):
+        return _crosscheck_reference(target.split(":", 1)[1])
+    return _study_reference(target)
+
+
+def _study_reference(study: str) -> Reference:
+    import sympy as sp
+
+    from verification.mms_export import NOT_EXPORTABLE, exporters, manufactured_problem
+
+    if study in NOT_EXPORTABLE:
+        raise CompareInputError(f"--against {study}: {NOT_EXPORTABLE[study]}")
+    if study not in exporters():
+        raise CompareInputError(f"--against {study}: not a manufactured study (see `growthref "
+                                f"mms export --list`) nor crosscheck:steady-layer-source / "
+                                f"crosscheck:transient-mm")
+    mp = manufactured_problem(study)
+    X, T = tuple(mp.coordinates), mp.time
+    quantities, dependent = {}, False
+    for name, q in mp.quantities.items():
+        comps = q.components
+        dependent |= any(T in c.free_symbols for c in comps)
+        f = sp.lambdify(X + (T,), comps, modules="numpy")
+
+        def evaluate(Xv, t, f=f, n=len(comps)):
+            vals = f(*Xv, t if t is not None else 0.0)
+            arr = np.array([np.broadcast_to(v, Xv.shape[1:]) for v in vals], dtype=float)
+            return arr[0] if n == 1 else arr
+        quantities[name] = (evaluate, q.unit)
+    return Reference(study, len(X), tuple(mp.bounds), quantities, dependent,
+                     note=f"the exact fields of the manufactured study {study}")
+
+
+def _crosscheck_reference(case: str) -> Reference:
+    from verification import fipy_crosscheck as fc
+
+    if case == "steady-layer-source":
+        exact = fc._steady_exact(50.0)[0]
+        return Reference("crosscheck:steady-layer-source", 1, ((0.0, 1.0),),
+                         {"u": (lambda X, t: np.asarray(exact(X[0]), dtype=float), "1")},
+                         False, band={"u": 0.0},
+                         note="the exact solution of the FiPy cross-check's steady case")
+    if case == "transient-mm":
+        n, coarse = 729, 243
+        fine = fc.ours_transient(n, max(4, n // 6))
+        mid = fc.ours_transient(coarse, max(4, coarse // 6))
+        xc = (np.arange(coarse) + 0.5) / coarse
+        band = float(np.max(np.abs(fine(xc) - mid(xc))) / (3.0 ** 2 - 1.0))
+        return Reference("crosscheck:transient-mm", 1, ((0.0, 1.0),),
+                         {"u": (lambda X, t: np.asarray(fine(X[0]), dtype=float), "1")},
+                         False, band={"u": band},
+                         note=f"our P2 SUPG BDF2 solution on {n} elements at t = {fc.T_END} s;"
+                              f" band: Richardson from {coarse} elements, order 2")
+    raise CompareInputError(f"--against crosscheck:{case}: the cases are steady-layer-source, "
+                            f"transient-mm")
+
+
+# ------------------------------------------------------------------ comparing
+def parse_field_map(items: list[str]) -> dict[str, tuple[str, str | None]]:
+    out = {}
+    for it in items:
+        if "=" not in it:
+            raise CompareInputError(f"--field {it!r}: expected NAME=OURS[:UNIT]")
+        name, rhs = it.split("=", 1)
+        ours, _, unit = rhs.partition(":")
+        out[name.strip()] = (ours.strip(), unit.strip() or None)
+    return out
+
+
+def _norms(snap: Snapshot, diff: np.ndarray) -> dict:
+    """L2 (FE on a mesh, RMS over points otherwise) and, on a mesh, the H1 semi-norm."""
+    pointwise = np.abs(diff) if diff.ndim == 1 else np.linalg.norm(diff, axis=1)
+    i = int(np.argmax(pointwise))
+    out = {"max": float(pointwise[i]), "where_max": snap.points[i].tolist()}
+    if snap.t is not None:
+        out["where_max"] = out["where_max"] + [snap.t]
+    fe = _fe_norms(snap, diff) if snap.mesh is not None else None
+    if fe is None:
+        out["L2"] = float(np.sqrt(np.mean(pointwise ** 2)))
+        out["L2_kind"] = "root mean square over the points"
+    else:
+        out.update(fe)
+        out["L2_kind"] = "finite-element norm of the P1/Q1 interpolant of the difference"
+    return out
+
+
+def _fe_norms(snap: Snapshot, diff: np.ndarray) -> dict | None:
+    import skfem
+    from skfem.helpers import dot, grad
+    from skfem.io.meshio import from_meshio
+
+    try:
+        mesh = from_meshio(snap.mesh)
+    except Exception:
+        return None
+    if mesh.p.shape[1] != snap.points.shape[0]:
+        return None
+    elem = {skfem.MeshLine: skfem.ElementLineP1, skfem.MeshTri: skfem.ElementTriP1,
+            skfem.MeshQuad: skfem.ElementQuad1, skfem.MeshTet: skfem.ElementTetP1,
+            skfem.MeshHex: skfem.ElementHex1}.get(type(mesh))
+    if elem is None:
+        return None
+    basis = skfem.Basis(mesh, elem())
+    comps = [diff] if diff.ndim == 1 else [diff[:, k] for k in range(diff.shape[1])]
+    l2 = h1 = 0.0
+    for c in comps:
+        w = basis.interpolate(c)
+        l2 += float(skfem.Functional(lambda wv: wv["e"] ** 2).assemble(basis, e=w))
+        h1 += float(skfem.Functional(lambda wv: dot(grad(wv["e"]), grad(wv["e"])))
+                    .assemble(basis, e=w))
+    return {"L2": math.sqrt(l2), "H1_semi": math.sqrt(h1)}
+
+
+def compare(snaps: list[Snapshot], ref: Reference, field_map: dict, tol: float) -> dict:
+    results = []
+    for snap in snaps:
+        if snap.points.shape[1] != ref.dim:
+            raise CompareInputError(f"{snap.source}: {snap.points.shape[1]} coordinates, "
+                                    f"{ref.name} has {ref.dim}")
+        for k, (lo, hi) in enumerate(ref.bounds):
+            slack = 1e-9 * max(hi - lo, 1e-300)
+            bad = np.flatnonzero((snap.points[:, k] < lo - slack)
+                                 | (snap.points[:, k] > hi + slack))
+            if bad.size:
+                raise CompareInputError(
+                    f"{snap.source}: point {bad[0]} at {snap.points[bad[0]].tolist()} is "
+                    f"outside our domain ({'xyz'[k]} in [{lo:g}, {hi:g}])")
+        if ref.time_dependent and snap.t is None:
+            raise CompareInputError(f"{snap.source}: {ref.name} depends on time: give a "
+                                    f"column t, a .pvd series, or --time")
+        mapping = field_map or {n: (n, None) for n in snap.fields if n in ref.quantities}
+        if not mapping:
+            raise CompareInputError(f"{snap.source}: no field to compare: its fields "
+                                    f"{sorted(snap.fields)}, ours {sorted(ref.quantities)} "
+                                    f"(map them with --field NAME=OURS)")
+        fields = {}
+        for name, (ours, unit) in mapping.items():
+            if name not in snap.fields:
+                raise CompareInputError(f"{snap.source}: no field {name!r} (it has "
+                                        f"{sorted(snap.fields)})")
+            if ours not in ref.quantities:
+                raise CompareInputError(f"--field {name}={ours}: we have no quantity "
+                                        f"{ours!r} ({sorted(ref.quantities)})")
+            f, our_unit = ref.quantities[ours]
+            if unit is not None and unit != our_unit:
+                raise CompareInputError(f"--field {name}={ours}:{unit}: the unit of {ours} is "
+                                        f"{our_unit!r}, not {unit!r} (no conversion is made)")
+            theirs = snap.fields[name]
+            mine = f(snap.points.T, snap.t)
+            mine = mine if mine.ndim == 1 else mine.T
+            if mine.shape != theirs.shape:
+                raise CompareInputError(f"{snap.source}: field {name} has shape "
+                                        f"{theirs.shape}, our {ours} has {mine.shape}")
+            r = _norms(snap, theirs - mine)
+            r["band"] = float(ref.band.get(ours, 0.0))
+            r["tolerance"] = float(tol + r["band"])
+            r["agrees"] = bool(r["max"] <= r["tolerance"])
+            r["ours"] = ours
+            fields[name] = r
+        n, dim = snap.points.shape
+        extent = float(np.max(np.ptp(snap.points, axis=0)))
+        results.append({"source": snap.source, "t": snap.t, "n_points": n,
+                        "h": extent / n ** (1.0 / dim), "fields": fields,
+                        "agrees": all(v["agrees"] for v in fields.values())})
+    out = {"agrees": all(r["agrees"] for r in results), "against": ref.name,
+           "reference": ref.note, "fields": results[-1]["fields"], "results": results}
+    if len(results) >= 2:
+        from verification.convergence import fitted_order
+
+        orders = {}
+        for name in results[-1]["fields"]:
+            h = [r["h"] for r in results]
+            e = [r["fields"][name]["max"] for r in results]
+            if all(v > 0 for v in e) and len(set(h)) == len(h):
+                orders[name] = {
+                    "fit": float(fitted_order(h, e)),
+                    "finest_pair": float(math.log(e[-2] / e[-1]) / math.log(h[-2] / h[-1]))}
+        out["observed_order"] = orders
+    return out
+
+
+def text(report: dict) -> list[str]:
+    lines = [f"against {report['against']}: {report['reference']}"]
+    for r in report["results"]:
+        for name, v in r["fields"].items():
+            where = ", ".join(f"{c:.4g}" for c in v["where_max"])
+            lines.append(f"  {Path(r['source']).name} {name} (ours {v['ours']}): max "
+                         f"{v['max']:.3e} at ({where}), L2 {v['L2']:.3e}"
+                         + (f", H1 {v['H1_semi']:.3e}" if "H1_semi" in v else "")
+                         + f"; tolerance {v['tolerance']:.3e}: "
+                         + ("agrees" if v["agrees"] else "DISAGREES"))
+    for name, p in report.get("observed_order", {}).items():
+        lines.append(f"  observed order of {name} (max difference): {p['fit']:.2f} fitted over "
+                     f"the results, {p['finest_pair']:.2f} over the finest pair")
+    lines.append("agrees" if report["agrees"] else "does not agree")
+    return lines
+
+
+def plot(report: dict, snaps: list[Snapshot], ref: Reference, path: str) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from verification.convergence import save_figure_atomic
+
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for snap, r in zip(snaps, report["results"]):
+        for name, v in r["fields"].items():
+            f, _ = ref.quantities[v["ours"]]
+            d = snap.fields[name] - f(snap.points.T, snap.t)
+            d = d if d.ndim == 1 else np.linalg.norm(d, axis=1)
+            if snap.points.shape[1] == 1:
+                order = np.argsort(snap.points[:, 0])
+                ax.plot(snap.points[order, 0], d[order], "-",
+                        label=f"{Path(snap.source).name}: {name}")
+            else:
+                ax.plot(np.abs(d), ".", ms=2, label=f"{Path(snap.source).name}: {name}")
+            ax.axhline(v["tolerance"], color="k", lw=0.6)
+            ax.axhline(-v["tolerance"], color="k", lw=0.6)
+    ax.set_xlabel("x" if snaps[0].points.shape[1] == 1 else "point index")
+    ax.set_ylabel("theirs - ours (the field's units)")
+    ax.set_title(f"compare against {report['against']}: "
+                 f"{'agrees' if report['agrees'] else 'does not agree'} (black: tolerance)",
+                 fontsize=9)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    save_figure_atomic(fig, path)
+    plt.close(fig)
