@@ -4,6 +4,8 @@
     growthref equations                 every implemented equation, its label, module, function
     growthref converge --list           the registered convergence studies
     growthref converge STUDY [--quick] [--json PATH|-] [--plot PATH] [--quiet]
+    growthref converge --all|--only STUDY... [--quick] [--workers N | --scheduler ADDR]
+                       [--json PATH|-]
     growthref crosscheck fipy [--quick] [--json PATH|-] [--plot PATH]
     growthref run --list                the scenes: the paper's examples and checks of the laws
     growthref run NAME|FILE.toml [--set GROUP.KEY=VALUE ...] [--quick] [--out DIR]
@@ -201,9 +203,54 @@ class _LevelProgress:
         self.bar.close()
 
 
+def _converge_all(args: argparse.Namespace, studies: dict) -> int:
+    """Every study (or ``--only``), serially or on dask.distributed
+    (``verification.distributed``)."""
+    from verification.distributed import run_studies
+    from verification.provenance import provenance, running_revision
+
+    names = args.only or list(studies)
+    unknown = [n for n in names if n not in studies]
+    if unknown:
+        raise UsageError(f"unknown studies {unknown}; `growthref converge --list` lists them")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: expected >= 1")
+    if args.plot:
+        raise UsageError("--plot: one plot per study; use `growthref converge STUDY --plot`")
+    _check_outputs(args)
+    running_revision()
+
+    def progress(name, rec):
+        if not args.quiet:
+            print(f"{name:<40} {'pass' if rec['passed'] else 'FAIL'} "
+                  f"{rec['run']['wall_s']:7.1f} s (pid {rec['run']['pid']})",
+                  file=sys.stderr, flush=True)
+    with _record_streams(args.json):
+        out = run_studies(names, args.quick, scheduler=args.scheduler, workers=args.workers,
+                          progress=progress)
+        ex = out["execution"]
+        failed = [r["study"] for r in out["studies"] if not r["passed"]]
+        print(f"{len(names)} studies, {len(names) - len(failed)} passed"
+              + (f", failed: {', '.join(failed)}" if failed else "")
+              + f"; {ex['wall_s']:.1f} s on {ex['workers']} worker(s)"
+              + (f" ({ex['scheduler']})" if ex["scheduler"] else " (serial)"))
+        if args.json:
+            from verification.convergence import write_json_atomic
+
+            out["provenance"] = provenance(command="converge --all", quick=args.quick,
+                                           scheduler=args.scheduler, workers=args.workers)
+            write_json_atomic(args.json, out)
+            _wrote(args.json)
+    return EXIT_OK if out["passed"] else EXIT_FAILED
+
+
 def _cmd_converge(args: argparse.Namespace) -> int:
     from verification.convergence import load_studies
 
+    if args.all or args.only:
+        return _converge_all(args, load_studies())
+    if args.workers is not None or args.scheduler is not None:
+        raise UsageError("--workers/--scheduler run several studies: use --all or --only")
     if not args.list and args.study:
         _check_outputs(args)
     studies = load_studies()
@@ -434,6 +481,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help=json_help)
     p.add_argument("--plot", metavar="PATH", help=plot_help)
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    p.add_argument("--all", action="store_true", help="run every study")
+    p.add_argument("--only", nargs="+", metavar="STUDY", help="run these studies")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="with --all/--only: N local dask workers (a LocalCluster)")
+    p.add_argument("--scheduler", metavar="local|tcp://HOST:PORT",
+                   help="with --all/--only: a dask scheduler (default local with --workers)")
     p.set_defaults(func=_cmd_converge)
 
     p = sub.add_parser("crosscheck", help="cross-check against another code")
