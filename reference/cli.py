@@ -12,6 +12,7 @@
                   [--resume DIR] [--convergence] [--quiet]
     growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
+    growthref reference --list | NAME [--json PATH|-]
     growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE
                   [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH|-] [--plot PATH]
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
@@ -28,6 +29,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import json
 import os
 import sys
 import tempfile
@@ -237,9 +239,11 @@ def _converge_all(args: argparse.Namespace, studies: dict) -> int:
         if args.json:
             from verification.convergence import write_json_atomic
 
+            from verification.schemas import tagged
+
             out["provenance"] = provenance(command="converge --all", quick=args.quick,
                                            scheduler=args.scheduler, workers=args.workers)
-            write_json_atomic(args.json, out)
+            write_json_atomic(args.json, tagged("growthref.studies/1", out))
             _wrote(args.json)
     return EXIT_OK if out["passed"] else EXIT_FAILED
 
@@ -416,6 +420,9 @@ def _cmd_compare(args: argparse.Namespace) -> int:
         raise UsageError(str(exc)) from None
     from verification.provenance import provenance
 
+    from verification.schemas import tagged
+
+    report = tagged("growthref.compare/1", report)
     report["provenance"] = provenance(command="compare", against=args.against,
                                       results=args.results, tol=args.tol)
     with _record_streams(args.json):
@@ -430,6 +437,36 @@ def _cmd_compare(args: argparse.Namespace) -> int:
             cmp.plot(report, snaps, ref, args.plot)
             _wrote(args.plot)
     return EXIT_OK if report["agrees"] else EXIT_FAILED
+
+
+def _cmd_reference(args: argparse.Namespace) -> int:
+    """The reference results shipped with the package (``verification.reference_results``)."""
+    from verification.reference_results import describe, references
+
+    refs = references()
+    if args.list or not args.name:
+        for name, ref in refs.items():
+            print(describe(name, ref))
+        return EXIT_OK
+    if args.name not in refs:
+        raise UsageError(f"no reference result {args.name!r}; `growthref reference --list` "
+                         f"lists them")
+    _check_outputs(args)
+    ref = refs[args.name]
+    from verification.schemas import tagged
+
+    record = tagged("growthref.reference/1",
+                    {"name": args.name, "kind": ref["kind"], **ref["record"]})
+    with _record_streams(args.json):
+        print(describe(args.name, ref))
+        if args.json:
+            from verification.convergence import write_json_atomic
+
+            write_json_atomic(args.json, record)
+            _wrote(args.json)
+        else:
+            print(json.dumps(record, indent=1))
+    return EXIT_OK
 
 
 def _cmd_mms(args: argparse.Namespace) -> int:
@@ -527,6 +564,12 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--json", metavar="PATH", help=json_help)
     p.add_argument("--plot", metavar="PATH", help=plot_help)
     p.set_defaults(func=_cmd_compare)
+
+    p = sub.add_parser("reference", help="the reference results shipped with the package")
+    p.add_argument("name", nargs="?")
+    p.add_argument("--list", action="store_true")
+    p.add_argument("--json", metavar="PATH", help=json_help)
+    p.set_defaults(func=_cmd_reference)
 
     p = sub.add_parser("mms", help="export a study's manufactured problem for other codes")
     p.add_argument("action", choices=["export"], help="export (the only action)")

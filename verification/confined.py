@@ -582,6 +582,7 @@ def run_confined(json_path: str | None = None, csv_path: str | None = None,
     _print(col, results, studies, passed, checks)
     creep, relax = results["creep"], results["relaxation"]
     summary = {
+        "schema": "growthref.confined/1",
         "scene": "confined-compression", "quick": quick, "passed": passed, "checks": checks,
         "sign_convention": SIGN_CONVENTION,
         "parameters": _parameters(col, results, cfg["n_t"]),

@@ -251,8 +251,10 @@ class StudyResult:
         return float(self.levels[int(np.argmin(x))].errors[norm])
 
     def to_json(self) -> dict:
-        """The JSON record (see the CLI docs)."""
-        return asdict(self)
+        """The JSON record (``growthref.study/1``, docs/schemas.md)."""
+        from verification.schemas import tagged
+
+        return tagged("growthref.study/1", asdict(self))
 
     def write_json(self, path: str) -> None:
         write_json_atomic(path, self.to_json())

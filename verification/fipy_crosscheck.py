@@ -252,7 +252,8 @@ def main(json_path: str | None = "fipy_crosscheck.json",
               f"{r.get('our_order', float('nan')):6.2f} "
               f"{r.get('fipy_order', float('nan')):6.2f} {r['passed']}")
     if json_path:
-        write_json_atomic(json_path, {"records": records, "provenance": provenance(quick=quick)})
+        write_json_atomic(json_path, {"schema": "growthref.crosscheck/1", "records": records,
+                                      "provenance": provenance(quick=quick)})
         print(f"wrote {json_path}")
     if plot_path:
         _plot(records, plot_path)

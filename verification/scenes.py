@@ -303,6 +303,7 @@ def run_uniaxial(json_path: str | None = None, csv_path: str | None = None,
     _print_summary(results, growth, worst, passed)
     if json_path:
         write_json_atomic(json_path, {
+            "schema": "growthref.uniaxial/1",
             "scene": "uniaxial", "quick": quick, "fe_rtol": FE_RTOL,
             "max_relative_difference": worst, "passed": passed, "growth": growth,
             "results": results,

@@ -153,6 +153,9 @@ def test_cli_writes_the_summary_history_and_plot(tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", "confined-compression", "--quick", "--out", str(out)]) == 0
     summary = json.loads((out / "summary.json").read_text())
+    from verification.schemas import validate
+
+    validate(summary)                    # growthref.confined/1 (docs/schemas.md)
     par = summary["parameters"]
     col = co.Column()
     for key in ("load", "height", "permeability", "aggregate_modulus", "D_f", "kappa_f", "mesh",

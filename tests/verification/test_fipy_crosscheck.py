@@ -20,6 +20,9 @@ def test_crosscheck_main_quick(tmp_path, monkeypatch):
     recs = data["records"]
     assert png.stat().st_size > 1000
     assert "provenance" in data
+    from verification.schemas import validate
+
+    validate(data)                       # growthref.crosscheck/1 (docs/schemas.md)
     keys = {"case", "scheme", "n_cells", "agreement", "tolerance", "passed", "our_order",
             "fipy_order"}
     assert all(keys <= set(r) for r in recs)

@@ -226,6 +226,7 @@ def _run_analysis(scene: Scene, kind, out: Path, *, resume: bool, progress: bool
                                             else "") + ("; quick form" if scene.quick else ""))
     figures = kind.figures(out, result, caption)
     summary = {
+        "schema": "growthref.scene-analysis/1",
         "provenance": provenance(scene=scene.name, quick=scene.quick,
                                  solver={"method": kind.solver, **kind.options},
                                  mesh=mr, readings=readings),
@@ -265,6 +266,7 @@ def _finish(scene, kind, out, history, records, outputs, fig_time) -> dict:
                + ("; quick form" if scene.quick else ""))
     figures = kind.figures(out, fields_at, history, caption)
     summary = {
+        "schema": "growthref.scene/1",
         "provenance": provenance(scene=scene.name, quick=scene.quick,
                                  solver={"method": kind.solver, **kind.options},
                                  mesh=kind.mesh_record(), readings=readings),
