@@ -288,6 +288,20 @@ class WormLikeChainNetwork:
         """
         return self._invariants(Fe, axes)[4]
 
+    def chain_stretch_ratio(self, Fe, axes=None) -> np.ndarray:
+        """The chain's fraction of its contour length, r / L, (...,): a diagnostic.
+
+        r = 1/2 sqrt(a^2 l_1^2 + b^2 l_2^2 + c^2 l_3^2) as in :meth:`chain_length`, but
+        without the locking check: r / L >= 1 at a locked or inadmissible state is
+        returned, not raised, so that a failed solve can report how close to locking it
+        was and where. Fe (..., 3, 3) finite; axes as everywhere in this module.
+        """
+        Fe = check.tensor("Fe", Fe)
+        N = _axes(axes)
+        C = np.swapaxes(Fe, -1, -2) @ Fe
+        lam2 = np.einsum("...Ij,...jk,...Ik->...I", N, C, N)
+        return 0.5 * np.sqrt(np.einsum("I,...I->...", self.cell**2, lam2)) / self.params.L
+
     def stretches(self, Fe, axes=None) -> np.ndarray:
         """Stretches along the unit-cell axes l_I = sqrt(N_I . C^e N_I), (..., 3)."""
         return np.sqrt(self._invariants(Fe, axes)[2])
@@ -497,6 +511,17 @@ def _split(F, rho0_c, rho0_c_ini, scaling):
     Fe = F / g[..., None, None]
     mass = Jg if scaling == "mass-specific" else np.ones_like(Jg)
     return Fe, g, mass
+
+
+def collagen_chain_stretch_ratio(network: WormLikeChainNetwork, F, *, rho0_c, rho0_c_ini,
+                                 axes=None) -> np.ndarray:
+    """r / L of the network on F^e = F F^gc^-1 (``(isotropicgrowth)``), (...,): how close the
+    chains are to locking at a total deformation F (a diagnostic; never raises for r >= L).
+
+    Arguments as :func:`collagen_energy` (the energy scaling does not change F^e).
+    """
+    Fe, _g, _mass = _split(F, rho0_c, rho0_c_ini, "mass-specific")
+    return network.chain_stretch_ratio(Fe, axes)
 
 
 def collagen_energy(network: WormLikeChainNetwork, F, *, rho0_c, rho0_c_ini, axes=None,

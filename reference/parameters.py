@@ -19,20 +19,30 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields, replace
 
+import numpy as np
+
 BOLTZMANN = 1.380649e-23  # J/K, exact (SI 2019)
 
 
 def _validate_fields(obj, skip: tuple[str, ...] = ()) -> None:
-    """Validate every numeric field of a parameter dataclass with :func:`_require`."""
+    """Validate every numeric field of a parameter dataclass with :func:`_require`.
+
+    A numpy scalar (``np.float32(1e9)``, ``np.int64(500)``) is accepted and stored as the
+    Python number of the same value, so that every parameter is a plain float or int.
+    """
     for f in fields(obj):
         if f.name not in skip:
-            _require(f.name, getattr(obj, f.name))
+            value = getattr(obj, f.name)
+            _require(f.name, value)
+            if isinstance(value, np.generic):
+                object.__setattr__(obj, f.name, value.item())
 
 
 def _require(name: str, value: float, *, positive: bool = True, low: float | None = None,
              high: float | None = None) -> None:
     """Raise ``ValueError`` naming ``name`` unless ``value`` is finite and in range."""
-    if not isinstance(value, (int, float)) or isinstance(value, bool):
+    if (not isinstance(value, (int, float, np.integer, np.floating))
+            or isinstance(value, (bool, np.bool_))):
         raise TypeError(f"parameter {name!r} must be a real number, got {value!r}")
     if not math.isfinite(value):
         raise ValueError(f"parameter {name!r} must be finite, got {value!r}")

@@ -56,7 +56,9 @@ class SpeciesSources:
         if self.configuration not in CONFIGURATIONS:
             raise ValueError(f"'configuration' must be one of {CONFIGURATIONS}, "
                              f"got {self.configuration!r}")
-        arrays = np.broadcast_arrays(*(check.finite(k, getattr(self, k)) for k in SPECIES))
+        values = {k: check.finite(k, getattr(self, k)) for k in SPECIES}
+        check.broadcast_shape(**values)
+        arrays = np.broadcast_arrays(*values.values())
         for k, a in zip(SPECIES, arrays, strict=True):
             object.__setattr__(self, k, np.array(a, dtype=float))
 
@@ -83,6 +85,33 @@ class SpeciesSources:
         return {k: getattr(self, k) for k in SPECIES}
 
 
+# --------------------------------------------------------------------------- constants
+# The admissible range of each law's constants, in one place: the laws check them at every
+# evaluation, and a source object built once (a solver's closure, a reaction of the coupled
+# problem) calls these at construction, so that a bad constant is named before any solve.
+
+def first_order_constants(*, rho0_f_ini, k_f) -> dict[str, np.ndarray]:
+    """The constants of :func:`first_order_fluid_sink`, validated: rho0_f_ini > 0 (kg/m^3),
+    k_f >= 0 (1/s); ``ValueError`` naming the constant otherwise."""
+    return {"rho0_f_ini": check.positive("rho0_f_ini", rho0_f_ini),
+            "k_f": check.nonnegative("k_f", k_f)}
+
+
+def michaelis_menten_constants(*, rho_cell, k_max, rho_s_m) -> dict[str, np.ndarray]:
+    """The constants of :func:`michaelis_menten`, validated: rho_cell >= 0 (kg/m^3),
+    k_max >= 0 (1/s), rho_s_m > 0 (kg/m^3); ``ValueError`` naming the constant otherwise."""
+    return {"rho_cell": check.nonnegative("rho_cell", rho_cell),
+            "k_max": check.nonnegative("k_max", k_max),
+            "rho_s_m": check.positive("rho_s_m", rho_s_m)}
+
+
+def strain_energy_constants(*, psi_F_star, m, k_psi) -> dict[str, np.ndarray]:
+    """The constants of :func:`strain_energy_source`, validated: psi_F_star >= 0 (J/kg),
+    m >= 0, k_psi >= 0 (kg s/m^5); ``ValueError`` naming the constant otherwise."""
+    return {"psi_F_star": check.nonnegative("psi_F_star", psi_F_star),
+            "m": check.nonnegative("m", m), "k_psi": check.nonnegative("k_psi", k_psi)}
+
+
 # --------------------------------------------------------------------------- first order
 def first_order_fluid_sink(*, rho0_f, rho0_f_ini, k_f) -> SpeciesSources:
     """First-order fluid sink and collagen source of the swelling example (reference).
@@ -101,8 +130,9 @@ def first_order_fluid_sink(*, rho0_f, rho0_f_ini, k_f) -> SpeciesSources:
         Rate constant, 1/s (>= 0; the example's 0.07).
     """
     rho0 = check.nonnegative("rho0_f", rho0_f)
-    rho0_ini = check.positive("rho0_f_ini", rho0_f_ini)
-    k = check.nonnegative("k_f", k_f)
+    const = first_order_constants(rho0_f_ini=rho0_f_ini, k_f=k_f)
+    rho0_ini, k = const["rho0_f_ini"], const["k_f"]
+    check.broadcast_shape(rho0_f=rho0, rho0_f_ini=rho0_ini, k_f=k)
     Pi_f = -k * (rho0 - rho0_ini)
     return SpeciesSources(c=-Pi_f, f=Pi_f, s=np.zeros_like(Pi_f), configuration="reference")
 
@@ -147,9 +177,9 @@ def michaelis_menten(*, rho_s, rho_cell, k_max, rho_s_m,
         raise ValueError(f"'reading' must be one of {MICHAELIS_MENTEN_READINGS}, "
                          f"got {reading!r}")
     rho = check.nonnegative("rho_s", rho_s)
-    cell = check.nonnegative("rho_cell", rho_cell)
-    k = check.nonnegative("k_max", k_max)
-    rho_m = check.positive("rho_s_m", rho_s_m)
+    const = michaelis_menten_constants(rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m)
+    cell, k, rho_m = const["rho_cell"], const["k_max"], const["rho_s_m"]
+    check.broadcast_shape(rho_s=rho, rho_cell=cell, k_max=k, rho_s_m=rho_m)
     pi_s = -k * rho * cell / (rho_m + rho)
     configuration = "current" if reading == "current" else "reference"
     return SpeciesSources(c=-pi_s, f=np.zeros_like(pi_s), s=pi_s, configuration=configuration)
@@ -161,9 +191,9 @@ def michaelis_menten_derivative(*, rho_s, rho_cell, k_max, rho_s_m) -> np.ndarra
     Same arguments as :func:`michaelis_menten`; d pi^c / d rho^s is its negative.
     """
     rho = check.nonnegative("rho_s", rho_s)
-    cell = check.nonnegative("rho_cell", rho_cell)
-    k = check.nonnegative("k_max", k_max)
-    rho_m = check.positive("rho_s_m", rho_s_m)
+    const = michaelis_menten_constants(rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m)
+    cell, k, rho_m = const["rho_cell"], const["k_max"], const["rho_s_m"]
+    check.broadcast_shape(rho_s=rho, rho_cell=cell, k_max=k, rho_s_m=rho_m)
     return -k * cell * rho_m / (rho_m + rho) ** 2
 
 
@@ -202,11 +232,13 @@ def strain_energy_source(*, rho0_c, rho0_c_ini, psi_F, psi_F_star, m, k_psi,
     """
     if donor not in DONOR_SPECIES:
         raise ValueError(f"'donor' must be one of {DONOR_SPECIES}, got {donor!r}")
-    ratio = check.positive("rho0_c", rho0_c) / check.positive("rho0_c_ini", rho0_c_ini)
+    rho0, rho0_ini = check.positive("rho0_c", rho0_c), check.positive("rho0_c_ini", rho0_c_ini)
     psi = check.nonnegative("psi_F", psi_F)
-    psi_star = check.nonnegative("psi_F_star", psi_F_star)
-    m = check.nonnegative("m", m)
-    k = check.nonnegative("k_psi", k_psi)
+    const = strain_energy_constants(psi_F_star=psi_F_star, m=m, k_psi=k_psi)
+    psi_star, m, k = const["psi_F_star"], const["m"], const["k_psi"]
+    check.broadcast_shape(rho0_c=rho0, rho0_c_ini=rho0_ini, psi_F=psi, psi_F_star=psi_star,
+                          m=m, k_psi=k)
+    ratio = rho0 / rho0_ini
     Pi_c = k * (ratio ** (-m) * psi - psi_star)
     zero = np.zeros_like(Pi_c)
     if donor == "f":

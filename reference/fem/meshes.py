@@ -37,6 +37,7 @@ import numpy as np
 import skfem
 from skfem.io.meshio import from_file, to_file
 
+from reference import validation as check
 from reference.parameters import GEOMETRY
 
 #: (n_radial, n_axial) of refinement level 0; level k multiplies both by 2^k.
@@ -91,10 +92,10 @@ def disc_mesh(radius: float, n_radial: int, *, core_fraction: float = 0.5,
     -------
     skfem.MeshQuad with (2 m)^2 + 8 m n elements, every element counter-clockwise.
     """
-    if not (isinstance(n_radial, (int, np.integer)) and n_radial >= 2):
-        raise ValueError(f"n_radial must be an integer >= 2, got {n_radial!r}")
-    if not (radius > 0.0 and math.isfinite(radius)):
-        raise ValueError(f"radius must be finite and > 0, got {radius!r}")
+    n_radial = check.count("n_radial", n_radial, minimum=2)
+    check.number("radius", radius, positive=True)
+    check.number("core_fraction", core_fraction)
+    check.number("core_bulge", core_bulge)
     if not 0.1 <= core_fraction <= 0.9:
         raise ValueError(f"core_fraction must be in [0.1, 0.9], got {core_fraction!r}")
     if not 0.0 <= core_bulge <= 0.6:
@@ -185,12 +186,9 @@ def cylinder_mesh(length: float = GEOMETRY.length, area: float = GEOMETRY.area,
     -------
     skfem.MeshHex with boundary tags ``bottom``, ``top``, ``lateral``.
     """
-    if not (length > 0.0 and math.isfinite(length)):
-        raise ValueError(f"length must be finite and > 0, got {length!r}")
-    if not (area > 0.0 and math.isfinite(area)):
-        raise ValueError(f"area must be finite and > 0, got {area!r}")
-    if not (isinstance(n_axial, (int, np.integer)) and n_axial >= 1):
-        raise ValueError(f"n_axial must be an integer >= 1, got {n_axial!r}")
+    check.number("length", length, positive=True)
+    check.number("area", area, positive=True)
+    n_axial = check.count("n_axial", n_axial)
     radius = math.sqrt(area / math.pi)
     disc = disc_mesh(radius, n_radial, core_fraction=core_fraction, core_bulge=core_bulge)
     z = np.linspace(0.0, length, n_axial + 1)
@@ -210,8 +208,7 @@ def cylinder_level(level: int, *, length: float = GEOMETRY.length,
 
     Element counts: 144, 1152, 9216, 73728, ... (8x per level).
     """
-    if not (isinstance(level, (int, np.integer)) and level >= 0):
-        raise ValueError(f"level must be an integer >= 0, got {level!r}")
+    level = check.count("level", level, minimum=0)
     return cylinder_mesh(length, area, LEVEL0[0] * 2**level, LEVEL0[1] * 2**level, **shape)
 
 
@@ -222,12 +219,9 @@ def axisymmetric_mesh(nr: int, nz: int, radius: float = GEOMETRY.radius,
     ``nr`` by ``nz`` equal quadrilaterals; tags ``axis`` (r = 0), ``lateral`` (r = radius),
     ``bottom`` (z = 0), ``top`` (z = length).
     """
-    for name, n in (("nr", nr), ("nz", nz)):
-        if not (isinstance(n, (int, np.integer)) and n >= 1):
-            raise ValueError(f"{name} must be an integer >= 1, got {n!r}")
+    nr, nz = check.count("nr", nr), check.count("nz", nz)
     for name, v in (("radius", radius), ("length", length)):
-        if not (v > 0.0 and math.isfinite(v)):
-            raise ValueError(f"{name} must be finite and > 0, got {v!r}")
+        check.number(name, v, positive=True)
     mesh = skfem.MeshQuad.init_tensor(np.linspace(0.0, radius, nr + 1),
                                       np.linspace(0.0, length, nz + 1))
     tol = 1e-9

@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 import skfem
 
+from reference import validation as check
+
 GEOMETRIES = ("1d", "axisymmetric", "3d")
 
 _ELEMENTS = {
@@ -35,28 +37,65 @@ def check_geometry(geometry: str) -> str:
     return geometry
 
 
+def check_mesh(mesh, name: str = "mesh"):
+    """``mesh`` if it has at least one element and finite vertex coordinates; else
+    ``ValueError`` naming it (an empty mesh would otherwise fail inside scikit-fem with a
+    bare numpy reduction error)."""
+    t, p = getattr(mesh, "t", None), getattr(mesh, "p", None)
+    if t is None or p is None:
+        raise ValueError(f"{name!r} must be a scikit-fem mesh, got {type(mesh).__name__}")
+    if np.shape(t)[-1] == 0 or np.shape(p)[-1] == 0:
+        raise ValueError(f"{name!r} is empty: {np.shape(p)[-1]} vertices, "
+                         f"{np.shape(t)[-1]} elements")
+    if not np.all(np.isfinite(p)):
+        i = int(np.flatnonzero(~np.isfinite(p).all(axis=0))[0])
+        raise ValueError(f"{name!r}: vertex {i} has non-finite coordinates {p[:, i]}")
+    return mesh
+
+
 def interval_mesh(n: int, length: float = 1.0, start: float = 0.0) -> skfem.MeshLine:
-    """n equal elements on [start, start + length]."""
-    if n < 1:
-        raise ValueError(f"n must be >= 1, got {n}")
+    """n equal elements on [start, start + length].
+
+    ``n`` an integer >= 1, ``length`` finite and > 0, ``start`` finite; ``ValueError``
+    naming the argument otherwise.
+    """
+    n = check.count("n", n)
+    check.number("start", start)
+    check.number("length", length, positive=True)
     return skfem.MeshLine(np.linspace(start, start + length, n + 1))
 
 
 def rectangle_mesh(nx: int, ny: int, lx: float = 1.0, ly: float = 1.0, x0: float = 0.0,
                    y0: float = 0.0) -> skfem.MeshQuad:
-    """nx by ny equal quadrilaterals on [x0, x0+lx] x [y0, y0+ly] (axisymmetric: x = r, y = z)."""
-    if nx < 1 or ny < 1:
-        raise ValueError(f"nx, ny must be >= 1, got {nx}, {ny}")
+    """nx by ny equal quadrilaterals on [x0, x0+lx] x [y0, y0+ly] (axisymmetric: x = r, y = z).
+
+    ``nx``, ``ny`` integers >= 1, ``lx``, ``ly`` finite and > 0, ``x0``, ``y0`` finite;
+    ``ValueError`` naming the argument otherwise.
+    """
+    nx, ny = check.count("nx", nx), check.count("ny", ny)
+    for name, v in (("lx", lx), ("ly", ly)):
+        check.number(name, v, positive=True)
+    for name, v in (("x0", x0), ("y0", y0)):
+        check.number(name, v)
     return skfem.MeshQuad.init_tensor(np.linspace(x0, x0 + lx, nx + 1),
                                       np.linspace(y0, y0 + ly, ny + 1))
 
 
 def box_mesh(n: int | tuple[int, int, int], lengths=(1.0, 1.0, 1.0),
              origin=(0.0, 0.0, 0.0)) -> skfem.MeshHex:
-    """A box of n^3 (or nx*ny*nz) equal hexahedra."""
-    ns = (n, n, n) if isinstance(n, int) else tuple(n)
-    if min(ns) < 1:
-        raise ValueError(f"element counts must be >= 1, got {ns}")
+    """A box of n^3 (or nx*ny*nz) equal hexahedra.
+
+    ``n`` an integer >= 1 or three of them; ``lengths`` three finite values > 0;
+    ``origin`` three finite values; ``ValueError`` naming the argument otherwise.
+    """
+    ns = (check.count("n", n),) * 3 if np.ndim(n) == 0 else n
+    for name, v in (("n", ns), ("lengths", lengths), ("origin", origin)):
+        if np.ndim(v) != 1 or len(v) != 3:
+            raise ValueError(f"{name!r} must have 3 entries (x, y, z), got {v!r}")
+    ns = tuple(check.count(f"n[{i}]", k) for i, k in enumerate(ns))
+    for i, (o, length) in enumerate(zip(origin, lengths)):
+        check.number(f"lengths[{i}]", length, positive=True)
+        check.number(f"origin[{i}]", o)
     axes = [np.linspace(o, o + l, k + 1) for o, l, k in zip(origin, lengths, ns)]
     return skfem.MeshHex.init_tensor(*axes)
 
@@ -71,6 +110,7 @@ def element_for(mesh, order: int):
 
 def scalar_basis(mesh, order: int, *, extra: int = 2) -> skfem.CellBasis:
     """A scalar Lagrange basis with quadrature exact to degree 2*order + extra per direction."""
+    check_mesh(mesh)
     return skfem.Basis(mesh, element_for(mesh, order), intorder=2 * order + extra)
 
 

@@ -16,8 +16,18 @@ Load stepping: equal increments; the predictor is the secant extrapolation of th
 converged states. A step whose Newton iteration fails (no decrease, too many iterations,
 an inverted element J <= 0 or a locked chain r >= L in every trial) is halved, up to
 ``max_cuts`` times in a row (the increment regrows after two successes); then
-:class:`MechanicsSolveError` names the step, the load and the first bad element. Output
-files are written to a temporary name and renamed.
+:class:`MechanicsSolveError` names the step, the load, the first bad element and, for the
+WLC network, the largest chain stretch r/L of the last Newton iterate and where it is (a
+step that fails near locking says so). Output files are written to a temporary name and
+renamed.
+
+Input is checked where it enters, naming the culprit: the mesh (not empty), the fields
+(every concentration the model needs, :func:`required_fields`, at the quadrature points'
+shape), the axes and body force shapes, each Dirichlet condition (an integer component,
+a boolean ``where`` of one entry per dof location, a finite value per selected dof), and,
+at ``solve``, the initial state's length, the counts and tolerances, and that the
+Dirichlet conditions remove every rigid motion (:meth:`MechanicsSolver.free_rigid_motions`;
+otherwise the tangent is singular).
 """
 
 from __future__ import annotations
@@ -29,26 +39,52 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from reference import validation as check
 from reference.atomic import atomic_path
 from reference.fem.linsolve import DEFAULT_LINEAR_SOLVER, get_linear_solver
-from reference.mechanics.assembly import MechanicsAssembler
 from reference.fem.newton import NewtonError, NewtonResult, newton
+from reference.fem.spaces import check_mesh
+from reference.mechanics.assembly import MechanicsAssembler
 from reference.mechanics.fbar import FORMULATIONS, element_stress_and_tangent
 from reference.mechanics.kinematics import fbar as fbar_of
 from reference.mechanics.kinematics import unit_cell_axes
 from reference.mechanics.tissue import QuadratureFields
 
 FIELD_NAMES = ("rho0_c", "rho0_c_ini", "rho0_f", "rho0_f_sat")
+NEAR_LOCKING = 0.98   # r/L from which a failure message says "near locking"
+
+
+def required_fields(model) -> tuple[str, ...]:
+    """The concentrations a mechanics problem must be given for ``model``.
+
+    ``model.required_fields`` if the model declares it; otherwise rho0_c always (the
+    collagen law's), and rho0_f unless the model's stress does not depend on the fluid
+    content (``fluid`` "none", or "lower" without the fluid growth of ``lower_growth``
+    "product"). rho0_c_ini defaults to rho0_c (no growth) and rho0_f_sat to rho0_f (the
+    fluid at saturation): those are not required.
+    """
+    declared = getattr(model, "required_fields", None)
+    if declared is not None:
+        return tuple(declared)
+    fluid = getattr(model, "fluid", None)
+    if fluid in ("none", "lower") and not getattr(model, "fluid_growth", False):
+        return ("rho0_c",)
+    return ("rho0_c", "rho0_f")
 
 
 class MechanicsSolveError(RuntimeError):
-    """The load step could not be completed even after ``max_cuts`` halvings."""
+    """The load step could not be completed even after ``max_cuts`` halvings.
+
+    ``chain_stretch``: the largest r/L of the last Newton iterate with its place,
+    ``{"ratio", "element", "point", "X"}``, or None (no WLC network in the model).
+    """
 
     def __init__(self, message: str, *, step: int, load: float, element: int | None,
-                 reason: str, history: list | None = None):
+                 reason: str, history: list | None = None, chain_stretch: dict | None = None):
         super().__init__(message)
         self.step, self.load, self.element, self.reason = step, load, element, reason
         self.history = history or []
+        self.chain_stretch = chain_stretch
 
 
 @dataclass(frozen=True)
@@ -76,7 +112,13 @@ class Traction:
 
 @dataclass
 class MechanicsProblem:
-    """A mechanics problem on a mesh with given concentration fields (docs/api-mechanics.md)."""
+    """A mechanics problem on a mesh with given concentration fields (docs/api-mechanics.md).
+
+    ``fields`` maps names of :data:`FIELD_NAMES` to concentrations, kg/m^3 (a float, a
+    callable of the reference points X (dim, e, q), or an (e, q) array). Those the model
+    needs (:func:`required_fields`) must be given: there is no default value; rho0_c_ini
+    defaults to rho0_c and rho0_f_sat to rho0_f.
+    """
 
     mesh: Any
     geometry: str
@@ -123,7 +165,13 @@ def _at_points(value, X: np.ndarray, name: str) -> np.ndarray:
         out = np.asarray(value(X), dtype=float)
     else:
         out = np.asarray(value, dtype=float)
-    out = np.broadcast_to(out, shape).copy() if out.shape != shape else out
+    if out.shape != shape:
+        try:
+            out = np.broadcast_to(out, shape).copy()
+        except ValueError:
+            raise ValueError(f"field {name!r} has shape {out.shape}, which does not broadcast "
+                             f"to the quadrature points (n_elements, n_points) = {shape}"
+                             ) from None
     if not np.all(np.isfinite(out)):
         raise ValueError(f"field {name!r} is not finite at every quadrature point")
     if np.any(out <= 0.0):
@@ -137,25 +185,43 @@ class MechanicsSolver:
 
     def __init__(self, problem: MechanicsProblem):
         self.problem = p = problem
+        check_mesh(p.mesh)
         self.asm = MechanicsAssembler(p.mesh, p.geometry, p.order, intorder=p.intorder,
                                       fbar=(p.formulation == "fbar"))
         self.basis, self.dim, self.n_dofs = self.asm.basis, self.asm.dim, self.asm.n_dofs
         self.doflocs = self.basis.doflocs
         X = self.asm.X
+        self._setup_dirichlet()
         f = dict(p.fields)
-        target = {"rho0_c": f.get("rho0_c", 1.0), "rho0_f": f.get("rho0_f", 1.0)}
-        self._c = _at_points(target["rho0_c"], X, "rho0_c")
-        self._c_ini = _at_points(f.get("rho0_c_ini", self._c), X, "rho0_c_ini")
-        self._f = _at_points(target["rho0_f"], X, "rho0_f")
-        self._f_sat = _at_points(f.get("rho0_f_sat", self._f), X, "rho0_f_sat")
+        # a missing concentration the model needs is an error at its first use (fields(),
+        # so every residual, tangent and solve; a solver built only for its mesh data, dofs
+        # or Dirichlet rows does not need them); one the model does not use (rho0_f of the
+        # collagen alone or the lower bound) is None when not given, never a made-up value
+        self._missing = [k for k in required_fields(p.model) if k not in f]
+        self._c = _at_points(f["rho0_c"], X, "rho0_c") if "rho0_c" in f else None
+        self._c_ini = (None if "rho0_c_ini" not in f and self._c is None
+                       else _at_points(f.get("rho0_c_ini", self._c), X, "rho0_c_ini"))
+        self._f = _at_points(f["rho0_f"], X, "rho0_f") if "rho0_f" in f else None
+        self._f_sat = (None if "rho0_f_sat" not in f and self._f is None
+                       else _at_points(f.get("rho0_f_sat", self._f), X, "rho0_f_sat"))
         if isinstance(p.axes, str):
             self._axes = unit_cell_axes(X, p.geometry, p.axes)
         else:
-            self._axes = np.broadcast_to(np.asarray(p.axes, float), X.shape[1:] + (3, 3))
+            axes = np.asarray(p.axes, float)
+            try:
+                self._axes = np.broadcast_to(axes, X.shape[1:] + (3, 3))
+            except ValueError:
+                raise ValueError(f"axes has shape {axes.shape}, which does not broadcast to "
+                                 f"(n_elements, n_points, 3, 3) = {X.shape[1:] + (3, 3)}"
+                                 ) from None
         self._b0 = None
         if p.body_force is not None:
-            self._b0 = np.moveaxis(np.asarray(p.body_force(X), float), 0, -1)
-        self._setup_dirichlet()
+            b0 = np.asarray(p.body_force(X), float)
+            want = (self.dim,) + X.shape[1:]
+            if b0.shape != want:
+                raise ValueError(f"body_force(X) must return shape (dim, n_elements, "
+                                 f"n_points) = {want}, got {b0.shape}")
+            self._b0 = np.moveaxis(b0, 0, -1)
         self._traction = self._traction_vector()
         self._bc_scale = None
         self.last_failure: tuple[np.ndarray, float] | None = None
@@ -163,17 +229,36 @@ class MechanicsSolver:
     # ---------------------------------------------------------------- data
     def _setup_dirichlet(self) -> None:
         dofs, vals = [], []
-        for bc in self.problem.dirichlet:
-            if not 0 <= bc.component < self.dim:
-                raise ValueError(f"Dirichlet component must be in [0, {self.dim}), "
-                                 f"got {bc.component}")
-            sel = np.flatnonzero(np.asarray(bc.where(self.doflocs), dtype=bool))
+        n_loc = self.doflocs.shape[1]
+        for k, bc in enumerate(self.problem.dirichlet):
+            c = bc.component
+            if (isinstance(c, (bool, np.bool_)) or not isinstance(c, (int, np.integer))
+                    or not 0 <= c < self.dim):
+                raise ValueError(f"dirichlet[{k}]: Dirichlet component must be an integer in "
+                                 f"[0, {self.dim}), got {c!r}")
+            mask = np.asarray(bc.where(self.doflocs))
+            if mask.dtype != bool or mask.shape != (n_loc,):
+                raise ValueError(f"dirichlet[{k}] (component {c}): 'where' must return a "
+                                 f"boolean array of shape ({n_loc},), one entry per dof "
+                                 f"location, got dtype {mask.dtype}, shape {mask.shape}")
+            sel = np.flatnonzero(mask)
             if sel.size == 0:
-                raise ValueError(f"Dirichlet 'where' selects no dof (component {bc.component})")
+                raise ValueError(f"dirichlet[{k}]: Dirichlet 'where' selects no dof "
+                                 f"(component {c})")
             x = self.doflocs[:, sel]
-            v = bc.value(x) if callable(bc.value) else np.full(sel.size, float(bc.value))
-            dofs.append(self.dim * sel + bc.component)
-            vals.append(np.broadcast_to(np.asarray(v, float), sel.shape))
+            v = np.asarray(bc.value(x) if callable(bc.value)
+                           else np.full(sel.size, float(bc.value)), float)
+            if v.shape not in ((), (1,), sel.shape):
+                raise ValueError(f"dirichlet[{k}] (component {c}): 'value' must be a scalar "
+                                 f"or shape {sel.shape} (one per selected dof), got shape "
+                                 f"{v.shape}")
+            v = np.broadcast_to(v, sel.shape)
+            if not np.all(np.isfinite(v)):
+                i = int(np.flatnonzero(~np.isfinite(v))[0])
+                raise ValueError(f"dirichlet[{k}] (component {c}): 'value' is not finite at "
+                                 f"dof {self.dim * sel[i] + c}, x = {x[:, i].tolist()}")
+            dofs.append(self.dim * sel + c)
+            vals.append(v)
         if dofs:
             d = np.concatenate(dofs)
             v = np.concatenate(vals)
@@ -189,12 +274,17 @@ class MechanicsSolver:
 
         out = np.zeros(self.n_dofs)
         mesh, p = self.problem.mesh, self.problem
-        for tr in p.traction:
+        for k, tr in enumerate(p.traction):
             facets = mesh.facets_satisfying(tr.where, boundaries_only=True)
             if len(facets) == 0:
-                raise ValueError("Traction 'where' selects no boundary facet")
+                raise ValueError(f"traction[{k}]: Traction 'where' selects no boundary facet")
             fb = skfem.FacetBasis(mesh, skfem.ElementVector(self.basis.elem), facets=facets,
                                   intorder=self.asm.intorder)
+            xf = np.asarray(fb.global_coordinates())
+            T0 = np.shape(tr.value(xf))
+            if T0 != xf.shape:
+                raise ValueError(f"traction[{k}]: 'value(x)' must return shape (dim, "
+                                 f"n_facets, n_points) = {xf.shape}, got {T0}")
             geom = p.geometry
 
             @skfem.LinearForm
@@ -209,12 +299,21 @@ class MechanicsSolver:
         return self.asm.X
 
     def fields(self, load: float = 1.0, sl: slice = slice(None)) -> QuadratureFields:
-        """Concentrations and axes at the quadrature points at load factor ``load``."""
+        """Concentrations and axes at the quadrature points at load factor ``load``.
+
+        Raises ``ValueError`` naming every concentration the model needs
+        (:func:`required_fields`) that the problem's ``fields`` lack.
+        """
+        self.check_fields()
         lam = load if self.problem.ramp_growth else 1.0
         c = self._c_ini[sl] + lam * (self._c[sl] - self._c_ini[sl])
-        f = self._f_sat[sl] + lam * (self._f[sl] - self._f_sat[sl])
+        if self._f is None:                        # not used by the model (required_fields)
+            f, f_sat = None, None if self._f_sat is None else self._f_sat[sl]
+        else:
+            f = self._f_sat[sl] + lam * (self._f[sl] - self._f_sat[sl])
+            f_sat = self._f_sat[sl]
         return QuadratureFields(rho0_c=c, rho0_c_ini=self._c_ini[sl], rho0_f=f,
-                                rho0_f_sat=self._f_sat[sl], axes=self._axes[sl])
+                                rho0_f_sat=f_sat, axes=self._axes[sl])
 
     def _element_terms(self, u, load, tangent: bool):
         Pm = self.asm.Pm
@@ -277,6 +376,107 @@ class MechanicsSolver:
                                   shape=K.shape)
         return K.tocsr()
 
+    # ---------------------------------------------------------------- checks, diagnostics
+    def check_fields(self) -> None:
+        """``ValueError`` naming the concentrations the model needs that were not given."""
+        if self._missing:
+            need = required_fields(self.problem.model)
+            raise ValueError(f"fields: {', '.join(map(repr, self._missing))} missing: the "
+                             f"model needs {need} (kg/m^3: a float, a callable of X or an "
+                             f"(n_elements, n_points) array); got {sorted(self.problem.fields)}")
+
+    def rigid_motions(self) -> tuple[np.ndarray, list[str]]:
+        """The infinitesimal rigid motions at the dofs, (n_dofs, k), and their names.
+
+        3D (k = 6): the translations along x, y, z and the rotations w x (X - X_c) about the
+        axes through the centroid X_c of the dof locations (scaled by the mesh extent, so
+        each column's entries are at most about 1). Axisymmetric (k = 1): the translation
+        along z; a radial translation is not rigid (it strains the hoop direction).
+        """
+        X = self.doflocs
+        n = X.shape[1]
+        if self.problem.geometry == "axisymmetric":
+            modes = np.zeros((self.n_dofs, 1))
+            modes[1::2, 0] = 1.0
+            return modes, ["translation along z"]
+        Y = (X - X.mean(axis=1, keepdims=True)) / max(float(np.max(np.ptp(X, axis=1))), 1e-300)
+        modes = np.zeros((self.n_dofs, 6))
+        for i in range(3):
+            modes[i::3, i] = 1.0
+            modes[:, 3 + i] = np.cross(np.eye(3)[i], Y.T).reshape(3 * n)
+        names = ["translation along x", "translation along y", "translation along z",
+                 "rotation about x", "rotation about y", "rotation about z"]
+        return modes, names
+
+    def free_rigid_motions(self) -> list[str]:
+        """The rigid motions the Dirichlet conditions leave free (empty: all removed).
+
+        A rigid motion m is removed iff it is nonzero at some Dirichlet dof; a combination
+        of them is free iff the Dirichlet rows of the modes, (n_D, k), have a null vector.
+        The modes that vanish at every Dirichlet dof are named singly, a remaining null
+        vector as the combination (coefficients of the unit-scaled modes of
+        :meth:`rigid_motions`). With a free rigid motion the tangent is singular.
+        """
+        modes, names = self.rigid_motions()
+        A = modes[self.dirichlet_dofs]
+        tol = 1e-10                       # the modes' entries are 0 or of order 1
+        single = np.linalg.norm(A, axis=0) <= tol
+        free = [names[j] for j in np.flatnonzero(single)]
+        rest = np.flatnonzero(~single)
+        if rest.size:
+            _, sv, Vt = np.linalg.svd(A[:, rest], full_matrices=True)
+            sv = np.concatenate([sv, np.zeros(rest.size - sv.size)])
+            for v in Vt[sv <= tol * sv.max()]:
+                v = v / v[np.argmax(np.abs(v))]
+                free.append(" + ".join(f"{c:.3g} {names[j]}" for c, j in zip(v, rest)
+                                       if abs(c) > 1e-6))
+        return free
+
+    def chain_stretch(self, u: np.ndarray, load: float = 1.0) -> dict | None:
+        """The largest chain stretch r/L over the quadrature points, and where.
+
+        r / L of the WLC network (``reference.collagen.collagen_chain_stretch_ratio``) on
+        the F the weak form uses (F-bar for the F-bar formulation) and F^e = F F^g^-1 of
+        the model's growth; 1 is locking. Returns {"ratio", "element", "point", "X"} or
+        None if the model has no WLC network. Elements where the state is not admissible
+        (J <= 0) are skipped.
+        """
+        from reference.collagen import WormLikeChainNetwork, collagen_chain_stretch_ratio
+
+        model, Pm = self.problem.model, self.asm.Pm
+        network = getattr(getattr(model, "collagen", None), "network", None)
+        if not isinstance(network, WormLikeChainNetwork):
+            return None
+        best: dict | None = None
+        for sl in self.asm.chunks():
+            try:
+                F = self.asm.deformation_gradient(u, sl)
+                if Pm is not None:
+                    F = fbar_of(F, np.einsum("epq,eq->ep", Pm[sl], np.linalg.det(F)))
+                f = self.fields(load, sl)
+                c = np.asarray(f.rho0_c, float)
+                if getattr(model, "fluid_growth", False):
+                    c = c * np.asarray(f.rho0_f, float) / np.asarray(f.rho0_f_sat, float)
+                ratio = collagen_chain_stretch_ratio(network, F, rho0_c=c,
+                                                     rho0_c_ini=f.rho0_c_ini, axes=f.axes)
+            except (ValueError, FloatingPointError):
+                continue
+            e, q = np.unravel_index(int(np.argmax(ratio)), ratio.shape)
+            if best is None or ratio[e, q] > best["ratio"]:
+                best = {"ratio": float(ratio[e, q]), "element": sl.start + int(e),
+                        "point": int(q), "X": self.asm.X[:, sl.start + e, q].tolist()}
+        return best
+
+    @staticmethod
+    def _describe_chain_stretch(cs: dict | None) -> str:
+        if cs is None:
+            return ""
+        near = " (near locking at r/L = 1)" if cs["ratio"] >= NEAR_LOCKING else ""
+        X = ", ".join(f"{v:.6g}" for v in cs["X"])
+        return (f"; largest chain stretch r/L = {cs['ratio']:.6g}{near} at element "
+                f"{cs['element']}, quadrature point {cs['point']}, X = ({X}), in the last "
+                f"Newton iterate")
+
     # ---------------------------------------------------------------- solve
     def locate_bad_element(self, u: np.ndarray, load: float) -> tuple[int | None, str]:
         """The first element where the state is inadmissible, and why (J <= 0, locked chain)."""
@@ -327,9 +527,19 @@ class MechanicsSolver:
         ``_equilibrate``); Newton continues from the step's solution until it holds, and
         ``MechanicsSolution.equilibrium`` records the (error, target) of every step.
         """
-        if n_steps < 1:
-            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-        u = np.zeros(self.n_dofs) if u0 is None else np.array(u0, dtype=float)
+        self.check_fields()
+        n_steps = check.count("n_steps", n_steps)
+        max_cuts = check.count("max_cuts", max_cuts, minimum=0)
+        max_iter = check.count("max_iter", max_iter)
+        for name, v in (("rtol", rtol), ("atol", atol), ("eq_rtol", eq_rtol)):
+            if v is not None and check.number(name, v) < 0:
+                raise ValueError(f"{name!r} must be >= 0, got {v!r}")
+        u = (np.zeros(self.n_dofs) if u0 is None
+             else check.state_vector("u0", u0, self.n_dofs).copy())
+        free = self.free_rigid_motions()
+        if free:
+            raise ValueError(f"the Dirichlet conditions leave rigid motions free: "
+                             f"{'; '.join(free)} (the tangent is singular; constrain them)")
         if atol is None:
             L = float(np.max(np.ptp(self.problem.mesh.p, axis=1)))
             atol = 1e-12 * self.bc_scale * L
@@ -349,10 +559,16 @@ class MechanicsSolver:
                     self.residual(x0, target)
                 except (ValueError, FloatingPointError):
                     x0 = u.copy()               # inadmissible predictor: start from u
+            last = [x0]                         # the last accepted Newton iterate
+
+            def track(it, x, r, last=last):
+                last[0] = x
+                if callback is not None:
+                    callback(it, x, r)
             try:
                 res = newton(lambda x, t=target: self.residual(x, t),
                              lambda x, t=target: self.jacobian(x, t), x0,
-                             atol=atol, rtol=rtol, max_iter=max_iter, callback=callback,
+                             atol=atol, rtol=rtol, max_iter=max_iter, callback=track,
                              linear_solve=linear_solve, line_search=line_search)
             except (NewtonError, ValueError, FloatingPointError) as exc:
                 cuts += 1
@@ -360,11 +576,13 @@ class MechanicsSolver:
                 if cuts_here > max_cuts:
                     state = self.last_failure or (u, target)
                     elem, why = self.locate_bad_element(*state)
+                    cs = self.chain_stretch(last[0], target)
                     raise MechanicsSolveError(
                         f"mechanics load step {step} (load {load:.6g} -> {target:.6g}) failed "
-                        f"after {max_cuts} cuts: {exc}; first bad element: {elem} ({why})",
+                        f"after {max_cuts} cuts: {exc}; first bad element: {elem} ({why})"
+                        f"{self._describe_chain_stretch(cs)}",
                         step=step, load=target, element=elem, reason=why,
-                        history=getattr(exc, "history", [])) from exc
+                        history=getattr(exc, "history", []), chain_stretch=cs) from exc
                 dl *= 0.5
                 step -= 1
                 self.last_failure = None

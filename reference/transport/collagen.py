@@ -44,6 +44,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
+from reference import validation as check
 from reference.fem import timeint
 from reference.registry import Equation
 
@@ -116,6 +117,12 @@ def _apply(w: timeint.StepWeights, rho0_c, *, Pi_c_new, dt: float, Pi_c_old,
         raise ValueError(f"scheme {w.scheme!r} needs Pi_c_old")
     if w.uses_history and rho0_c_older is None:
         raise ValueError(f"scheme {w.scheme!r} needs rho0_c_older")
+    named = {"rho0_c": rho0_c, "Pi_c_new": Pi_c_new}
+    if w.uses_old_rate:
+        named["Pi_c_old"] = Pi_c_old
+    if w.uses_history:
+        named["rho0_c_older"] = rho0_c_older
+    check.broadcast_shape(**named)               # names both arguments and their shapes
     rate = np.asarray(Pi_c_new, dtype=float)
     if w.uses_old_rate:
         rate = w.theta * rate + (1.0 - w.theta) * np.asarray(Pi_c_old, dtype=float)

@@ -66,12 +66,14 @@ import scipy.sparse as sp
 import skfem
 from skfem import BilinearForm, LinearForm
 
+from reference import validation as check
 from reference.fem import timeint
 from reference.fem.axes import from_batch
 from reference.fem.newton import NewtonError, NewtonResult, newton, residual_scale
 from reference.fem.spaces import check_geometry, measure_weight
 from reference.registry import Equation
 from reference.tensor import det, inv, transpose
+from reference.validation import ConcentrationError  # noqa: F401 (re-exported here)
 
 SCHEMES = (*timeint.SCHEMES, "steady")
 
@@ -84,10 +86,6 @@ EQUATIONS = (
     Equation("fluidflux", "driving force with -rho0 GRAD e^f kept (variant, h -> kappa ln J^ef)",
              "fluid.fluid_chemical_potential_law", reading="R61"),
 )
-
-
-class ConcentrationError(ValueError):
-    """A negative or non-finite concentration after a step: names step, time and place."""
 
 
 # --------------------------------------------------------------------------- stress law
@@ -116,6 +114,8 @@ def fluid_stress_law(*, rho0_f_ini: float, kappa_f: float, reading: str = "energ
 
     if reading not in ("energy", "printed"):
         raise ValueError(f"reading must be 'energy' or 'printed', got {reading!r}")
+    check.number("rho0_f_ini", rho0_f_ini, positive=True)   # at construction, not at the
+    check.number("kappa_f", kappa_f, positive=True)         # first evaluation
     kw = {"rho0_f_ini": rho0_f_ini, "kappa_f": kappa_f, "reading": reading, "cavitation": cavitation}
 
     def h(rho):
@@ -209,6 +209,18 @@ class MassBalance:
     _mass: object = None
     _x: object = None
 
+    def __post_init__(self) -> None:
+        self.dirichlet_dofs = check.dof_indices("dirichlet_dofs", self.dirichlet_dofs,
+                                                self.basis.N)
+        if self.dirichlet_dofs.size and self.dirichlet_value is None:
+            raise ValueError("dirichlet_value must be given with dirichlet_dofs")
+
+    def _state(self, name: str, u) -> None:
+        """``u`` must be one value per dof (a bare scikit-fem error otherwise)."""
+        if np.shape(u) != (self.basis.N,):
+            raise ValueError(f"{name!r} must have shape ({self.basis.N},) (one value per "
+                             f"dof), got shape {np.shape(u)}")
+
     # --- data at quadrature points -------------------------------------------------
     @property
     def x(self) -> np.ndarray:
@@ -232,6 +244,7 @@ class MassBalance:
         return self._mass
 
     def _fields(self, u: np.ndarray, t: float):
+        self._state("u", u)
         uq = self.basis.interpolate(u)
         rho = np.asarray(uq) * self.s
         if not np.all(np.isfinite(rho)) or np.any(rho <= 0.0):
@@ -291,8 +304,12 @@ class MassBalance:
         if self.dirichlet_value is None or self.dirichlet_dofs.size == 0:
             return np.zeros(0)
         xd = self.basis.doflocs[:, self.dirichlet_dofs]
-        return np.broadcast_to(np.asarray(self.dirichlet_value(xd, t), dtype=float),
-                               (self.dirichlet_dofs.size,)).copy()
+        g = np.asarray(self.dirichlet_value(xd, t), dtype=float)
+        n = self.dirichlet_dofs.size
+        if g.shape not in ((), (n,), (1,)):
+            raise ValueError(f"dirichlet_value(x, t) must return a scalar or shape ({n},) "
+                             f"(one value per dirichlet dof), got shape {g.shape}")
+        return np.broadcast_to(g, (n,)).copy()
 
     def total_mass(self, u: np.ndarray) -> float:
         """int u a dx (the fluid mass, up to the dropped 2 pi of the axisymmetric measure)."""
@@ -311,6 +328,9 @@ class MassBalance:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if scheme != "steady" and not (np.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
+        self._state("u_old", u_old)
+        if u_older is not None:
+            self._state("u_older", u_older)
         if scheme == "steady":
             w = None
         else:
@@ -392,6 +412,8 @@ class FluidStep:
               max_iter: int = 30) -> NewtonResult:
         """Newton with the consistent Jacobian from ``u_guess`` (default: u_old with the
         new Dirichlet values)."""
+        if u_guess is not None:
+            self.problem._state("u_guess", u_guess)
         u0 = np.array(self.u_old if u_guess is None else u_guess, dtype=float)
         d = self.problem.dirichlet_dofs
         if d.size:
@@ -410,15 +432,16 @@ class FluidRun:
     newton: list
 
 
-def check_concentration(u: np.ndarray, basis, *, step: int, t: float, name: str = "rho^f"):
+def check_concentration(u: np.ndarray, basis, *, step: int, t: float, name: str = "rho^f",
+                        rtol: float = 0.0):
     """Raise :class:`ConcentrationError` naming step, time, dof and place if ``u`` has a
-    negative or non-finite entry."""
-    bad = ~np.isfinite(u) | (u < 0.0)
-    if np.any(bad):
-        i = int(np.flatnonzero(bad)[0])
-        where = tuple(float(c) for c in basis.doflocs[:, i])
-        raise ConcentrationError(
-            f"{name} = {float(u[i])!r} at step {step} (t = {t:.6g} s), dof {i}, x = {where}")
+    non-finite entry or one below -rtol max|u| (``rtol`` the relative round-off tolerance;
+    0: every negative value). The shared check ``reference.validation.nonnegative_concentration``.
+    """
+    locs = basis.doflocs
+    check.nonnegative_concentration(
+        name, u, rtol=rtol, context=f"step {step} (t = {t:.6g} s)",
+        location=lambda i: f"dof {i}, x = {tuple(float(c) for c in locs[:, i])}")
 
 
 def march(problem: MassBalance, u0: np.ndarray, times, *, scheme: str = "be",
@@ -434,7 +457,7 @@ def march(problem: MassBalance, u0: np.ndarray, times, *, scheme: str = "be",
     if scheme == "steady":
         raise ValueError("march needs a time scheme; use steady_state for 'steady'")
     timeint.formula(scheme)                      # ValueError naming the scheme
-    states = [np.array(u0, dtype=float)]
+    states = [check.state_vector("u0", u0, problem.basis.N, finite=False).copy()]
     records = []
     check_concentration(states[0], problem.basis, step=0, t=times[0])
     for n in range(1, times.size):
@@ -457,6 +480,7 @@ def march(problem: MassBalance, u0: np.ndarray, times, *, scheme: str = "be",
 def steady_state(problem: MassBalance, u_guess: np.ndarray, *, t: float = 0.0,
                  rtol: float = 1e-12) -> NewtonResult:
     """Solve G(u) = 0 (with the Dirichlet rows) by Newton from ``u_guess``."""
+    problem._state("u_guess", u_guess)
     st = problem.step(np.asarray(u_guess, float), dt=np.inf, t_new=t, scheme="steady")
     res = st.solve(u_guess, rtol=rtol)
     check_concentration(res.x, problem.basis, step=0, t=t)
@@ -476,7 +500,15 @@ def _in_plane(T: np.ndarray, d: int) -> np.ndarray:
 
 def _boundary_data(basis, geometry, neumann):
     out = []
-    for facets, q_n in neumann or []:
+    mesh = basis.mesh
+    on_boundary = np.zeros(mesh.facets.shape[1], dtype=bool)
+    on_boundary[mesh.boundary_facets()] = True
+    for k, (facets, q_n) in enumerate(neumann or []):
+        facets = check.dof_indices(f"neumann[{k}] facets", facets, mesh.facets.shape[1],
+                                   what="facet")
+        if not np.all(on_boundary[facets]):
+            bad = int(facets[~on_boundary[facets]][0])
+            raise ValueError(f"neumann[{k}]: facet {bad} is not a boundary facet")
         fb = skfem.FacetBasis(basis.mesh, basis.elem, facets=facets,
                               intorder=basis.intorder if hasattr(basis, "intorder") else 6)
         out.append((fb, measure_weight(_points(fb), geometry) *
@@ -513,7 +545,8 @@ def current_configuration_problem(basis, geometry: str, *, F: Callable, D_f: flo
     div_v : callable (x, t) -> (e, q), 1/s, optional. Divergence of the solid velocity.
     source : :data:`Source`, optional. pi^f(rho) per current volume.
     forcing : callable (x, t) -> (e, q), optional. An extra given source (manufactured).
-    dirichlet_dofs, dirichlet_value : bath boundary dofs and g(x (dim, n), t) -> (n,).
+    dirichlet_dofs, dirichlet_value : bath boundary dofs (integers in [0, basis.N), checked:
+        ValueError naming a bad one) and g(x (dim, n), t) -> (n,) or a scalar.
     neumann : list of (facet indices, q_n(x, n, t)), prescribed outward flux m.n, kg/m^2/s.
     mobility : callable (D_f=, F=) -> (..., 3, 3), optional. Default
         ``reference.fluxes.spatial_fluid_mobility`` (D^f F F^T); tests pass a wrong one.
@@ -536,8 +569,8 @@ def current_configuration_problem(basis, geometry: str, *, F: Callable, D_f: flo
         nb = [(fb, w * _lateral_area(fb, F), q) for fb, w, q in nb]
     return MassBalance(basis, geometry, law, K, np.ones(x.shape[1:]), np.zeros(x.shape),
                        a, "current", div_v, source, forcing,
-                       np.asarray(dirichlet_dofs if dirichlet_dofs is not None else [], dtype=int),
-                       dirichlet_value, nb, lumped)
+                       [] if dirichlet_dofs is None else dirichlet_dofs, dirichlet_value, nb,
+                       lumped)
 
 
 def _lateral_area(fb, F):
@@ -574,8 +607,7 @@ def reference_configuration_problem(basis, geometry: str, *, F: Callable, D_f: f
     x = _points(basis)
     a = measure_weight(x, geometry) * np.ones(x.shape[1:])
     return MassBalance(basis, geometry, law, K, np.asarray(sJ), sJ.grad, a, "reference", None,
-                       source, forcing,
-                       np.asarray(dirichlet_dofs if dirichlet_dofs is not None else [], dtype=int),
+                       source, forcing, [] if dirichlet_dofs is None else dirichlet_dofs,
                        dirichlet_value, _boundary_data(basis, geometry, neumann), lumped)
 
 
@@ -592,6 +624,12 @@ def first_order_sink(*, J: Callable | None, rho0_f_ini: float, k_f: float,
 
     if configuration not in ("current", "reference"):
         raise ValueError(f"configuration must be 'current' or 'reference', got {configuration!r}")
+    from reference.sources import first_order_constants
+
+    first_order_constants(rho0_f_ini=rho0_f_ini, k_f=k_f)   # at construction, named
+    if configuration == "current" and not callable(J):
+        raise ValueError(f"J must be a callable x -> det F (e, q) for the current "
+                         f"configuration, got {J!r}")
 
     def src(u, x, t):
         Jx = 1.0 if configuration == "reference" else J(x)

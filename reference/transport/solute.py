@@ -70,6 +70,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from reference import validation as check
 from reference.fem import timeint
 from reference.fem.newton import NewtonResult, newton, residual_scale
 from reference.fem.spaces import check_geometry, measure_weight
@@ -78,6 +79,7 @@ from reference.transport import supg
 
 FORMS = ("standard", "original")
 SCHEMES = ("be", "bdf2")   # the subset of timeint.SCHEMES with theta = 1 (implicit rate)
+SIGN_RTOL = 1e-12          # round-off tolerance of the sign check (relative, and kg/m^3 floor)
 
 # --------------------------------------------------------------------------- data
 
@@ -103,6 +105,14 @@ class FluidField:
                 raise ValueError(f"fluid field {name!r} is not finite")
         if np.any(np.asarray(self.rho_f) <= 0):
             raise ValueError("fluid field 'rho_f' must be > 0")
+        # vectors (dim, e, q) against each other, scalars (e, q) against each other and
+        # against one component of the vectors
+        check.broadcast_shape(m_f=self.m_f, grad_rho_f=self.grad_rho_f)
+        check.broadcast_shape(rho_f=self.rho_f, div_m_f=self.div_m_f, div_v=self.div_v)
+        if np.ndim(self.m_f) < 1:
+            raise ValueError(f"fluid field 'm_f' must have shape (dim, e, q), "
+                             f"got {np.shape(self.m_f)}")
+        check.broadcast_shape(**{"m_f[0]": np.asarray(self.m_f)[0], "rho_f": self.rho_f})
 
     @property
     def velocity(self) -> np.ndarray:
@@ -122,6 +132,9 @@ class FluidField:
 
 def uniform_flow(shape, dim: int, *, velocity, rho_f: float = 1.0) -> FluidField:
     """A constant advective velocity with constant rho^f and v = 0 (div m^f = 0)."""
+    if np.size(velocity) != dim:
+        raise ValueError(f"'velocity' must have {dim} components (dim), got "
+                         f"{np.size(velocity)}: {velocity!r}")
     a = np.asarray(velocity, float).reshape(dim, *([1] * len(shape)))
     zero = np.zeros(shape)
     return FluidField(m_f=np.broadcast_to(rho_f * a, (dim, *shape)).copy(),
@@ -135,7 +148,7 @@ Source = Callable[[np.ndarray], tuple[np.ndarray, np.ndarray]]
 def first_order_source(*, k: float) -> Source:
     """pi^s = -k rho^s (first-order consumption, k in 1/s, k may be negative for
     production); returns (pi, d pi / d rho)."""
-    k = float(k)
+    k = check.number("k", k)
 
     def source(rho_s):
         return -k * rho_s, np.full(np.shape(rho_s), -k)
@@ -147,7 +160,13 @@ def michaelis_menten_source(*, rho_cell: float, k_max: float, rho_s_m: float) ->
     """pi^s of ``(enzymekineticseq)`` (per current volume, register R7) and its derivative,
     from :mod:`reference.sources`. Negative rho^s raises ValueError there (Newton then
     backtracks)."""
-    from reference.sources import michaelis_menten, michaelis_menten_derivative
+    from reference.sources import (
+        michaelis_menten,
+        michaelis_menten_constants,
+        michaelis_menten_derivative,
+    )
+
+    michaelis_menten_constants(rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m)  # named now
 
     def source(rho_s):
         pi = michaelis_menten(rho_s=rho_s, rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m).s
@@ -244,7 +263,7 @@ class SoluteSpace:
 
     def boundary(self, facets) -> BoundarySpace:
         """The facet space on the given boundary facets (for Neumann data)."""
-        return BoundarySpace(self, np.asarray(facets, int))
+        return BoundarySpace(self, facets)
 
     def laplacian_basis(self) -> np.ndarray:
         """div grad N_a at quadrature points (n, e, q), with the (1/r) d/dr term in the
@@ -290,6 +309,8 @@ class BoundarySpace:
 
         b = self.space.basis
         mesh = b.mesh
+        self.facets = check.dof_indices("neumann facets", self.facets, mesh.facets.shape[1],
+                                        what="facet")
         bnd = np.zeros(mesh.facets.shape[1], bool)
         bnd[mesh.boundary_facets()] = True
         if self.facets.size and not np.all(bnd[self.facets]):
@@ -410,14 +431,16 @@ class SoluteProblem:
     fluid : callable t -> FluidField (the given m^f, rho^f, div v at time t).
     source : callable rho_s -> (pi^s, d pi^s/d rho^s) at quadrature points.
     forcing : callable t -> (e, q) array, or None (manufactured forcing f).
-    dirichlet_dofs : indices of constrained dofs; ``dirichlet_values`` t -> values there.
+    dirichlet_dofs : indices of constrained dofs (integers in [0, ndofs), checked: ValueError
+        naming a bad one); ``dirichlet_values`` t -> values there (required with them).
     neumann : sequence of (facet indices, h) with h(x (dim, f, q), n (dim, f, q), t) ->
         (f, q) the inward diffusive flux n . D grad rho^s, kg/m^2/s, on those boundary
         facets: the right side int_Gamma_h w h dGamma of ``(stabilizedmassbal)``.
     form : "standard" ``(morestdform)`` or "original" ``(massbalcurrsol)``.
     tau : "tezduyar" (paper), "brooks-hughes", or "none" (Galerkin).
-    check_sign : raise ValueError on negative (below -1e-12 max|rho|) or non-finite
-        concentrations after each solve, naming the step and the location.
+    check_sign : raise ``ConcentrationError`` (a ValueError) on negative (below
+        -1e-12 max(1 kg/m^3, max|rho|)) or non-finite concentrations after each solve,
+        naming the step and the location (``reference.validation.nonnegative_concentration``).
     """
 
     space: SoluteSpace
@@ -465,8 +488,42 @@ class SoluteProblem:
                 raise ValueError("D must be >= 0")
             if self.div_D is not None:
                 raise ValueError("div_D is for a tensor D; give grad_D with an isotropic D")
-        self.dirichlet_dofs = np.asarray(self.dirichlet_dofs, int)
+            self._shape("D", D, S.dx.shape, "(e, q) quadrature points")
+        vec = (S.dim,) + S.dx.shape
+        if self.grad_D is not None:
+            self._shape("grad_D", self.grad_D, vec, "(dim, e, q)")
+        if self.div_D is not None:
+            self._shape("div_D", self.div_D, vec, "(dim, e, q)")
+        self.dirichlet_dofs = check.dof_indices("dirichlet_dofs", self.dirichlet_dofs,
+                                                S.ndofs)
+        if self.dirichlet_dofs.size and self.dirichlet_values is None:
+            raise ValueError("dirichlet_values must be given with dirichlet_dofs")
+        for name in ("newton_rtol", "newton_atol"):
+            v = getattr(self, name)
+            if v is not None and check.number(name, v) < 0:
+                raise ValueError(f"{name!r} must be >= 0, got {v!r}")
+        if self.newton_atol is None and not self.newton_rtol > 0:
+            raise ValueError(f"'newton_rtol' must be > 0 without newton_atol, "
+                             f"got {self.newton_rtol!r}")
         self._boundaries = [(S.boundary(facets), h) for facets, h in (self.neumann or [])]
+
+    @staticmethod
+    def _shape(name: str, a, want: tuple, what: str) -> None:
+        """``a`` must broadcast to ``want`` (named, both shapes; never numpy's message)."""
+        try:
+            np.broadcast_to(np.asarray(a), want)
+        except ValueError:
+            raise ValueError(f"{name!r} has shape {np.shape(a)}, which does not broadcast to "
+                             f"the space's {what} shape {want}") from None
+
+    def _check_fluid(self, fl: FluidField, t: float) -> None:
+        """The fluid data at time t must live on the space's quadrature points."""
+        S = self.space
+        vec = (S.dim,) + S.dx.shape
+        for name in ("m_f", "grad_rho_f"):
+            self._shape(f"fluid({t:.6g}).{name}", getattr(fl, name), vec, "(dim, e, q)")
+        for name in ("rho_f", "div_m_f", "div_v"):
+            self._shape(f"fluid({t:.6g}).{name}", getattr(fl, name), S.dx.shape, "(e, q)")
 
     # ---- pointwise pieces
     def advection_operator(self, fl: FluidField, val, grad):
@@ -508,6 +565,7 @@ class SoluteProblem:
     def _terms(self, u, t, alpha0, hist, dt):
         S = self.space
         fl = self.fluid(t)
+        self._check_fluid(fl, t)
         a = fl.velocity
         val, grad, lap = S.interpolate(u)
         c0 = self.advection_operator(fl, val, grad)
@@ -596,10 +654,12 @@ class SoluteProblem:
     def _constrain(self, t):
         if self.dirichlet_dofs.size == 0:
             return None
-        if self.dirichlet_values is None:
-            raise ValueError("dirichlet_values must be given with dirichlet_dofs")
-        return np.broadcast_to(np.asarray(self.dirichlet_values(t), float),
-                               self.dirichlet_dofs.shape)
+        g = np.asarray(self.dirichlet_values(t), float)
+        n = self.dirichlet_dofs.size
+        if g.shape not in ((), (1,), (n,)):
+            raise ValueError(f"dirichlet_values(t) must return a scalar or shape ({n},) (one "
+                             f"value per dirichlet dof), got shape {g.shape}")
+        return np.broadcast_to(g, self.dirichlet_dofs.shape)
 
     def solve_level(self, u_guess, t, alpha0, hist, dt) -> NewtonResult:
         """Solve one implicit level (steady when dt = inf) by Newton."""
@@ -635,20 +695,16 @@ class SoluteProblem:
         if not self.check_sign:
             return
         locs = self.space.basis.doflocs
-        bad = ~np.isfinite(u)
-        if bad.any():
-            i = int(np.argmax(bad))
-            raise ValueError(f"solute concentration not finite at step {step} (t = {t:.6g} s),"
-                             f" dof {i} at x = {locs[:, i].tolist()}")
-        tol = 1e-12 * max(1.0, float(np.max(np.abs(u))))
-        if np.min(u) < -tol:
-            i = int(np.argmin(u))
-            raise ValueError(f"negative solute concentration {u[i]:.3e} kg/m^3 at step {step}"
-                             f" (t = {t:.6g} s), dof {i} at x = {locs[:, i].tolist()}")
+        # round-off: 1e-12 of max|rho| with a floor of 1e-12 kg/m^3
+        check.nonnegative_concentration(
+            "solute concentration", u, rtol=SIGN_RTOL, atol=SIGN_RTOL,
+            context=f"step {step} (t = {t:.6g} s)",
+            location=lambda i: f"dof {i} at x = {locs[:, i].tolist()}")
 
     def solve_steady(self, u_guess=None, t: float = 0.0) -> tuple[np.ndarray, NewtonResult]:
         """The steady solution (drho/dt = 0)."""
-        u0 = np.zeros(self.space.ndofs) if u_guess is None else u_guess
+        u0 = (np.zeros(self.space.ndofs) if u_guess is None
+              else check.state_vector("u_guess", u_guess, self.space.ndofs))
         res = self.solve_level(u0, t, 0.0, np.zeros_like(u0), np.inf)
         self.check(res.x, 0, t)
         return res.x, res
@@ -677,9 +733,9 @@ class SoluteProblem:
             raise ValueError(f"scheme must be one of {SCHEMES}, got {scheme!r}")
         if not (dt > 0 and np.isfinite(dt)):
             raise ValueError(f"dt must be finite and > 0, got {dt!r}")
-        if n_steps < 1:
-            raise ValueError(f"n_steps must be >= 1, got {n_steps}")
-        u_prev, u = None, np.array(u0, float)
+        n_steps = check.count("n_steps", n_steps)
+        check.number("t0", t0)
+        u_prev, u = None, check.state_vector("u0", u0, self.space.ndofs).copy()
         out = March(times=[t0], states=[u.copy()] if record else [],
                     mass=[self.mass(u)], converted=[0.0], newton_iterations=[], inflow=[0.0])
         c_prev = (0.0, 0.0)
