@@ -186,6 +186,7 @@ class StudyResult:
     finest_cap: dict[str, float]              # cap on the finest-level error, per norm
     refine: str = "h"                         # "h" (space) or "dt" (time)
     observed_order: dict[str, float] = field(default_factory=dict)
+    observed_order_finest_pair: dict[str, float] = field(default_factory=dict)
     passed: bool = False
     notes: str = ""
     provenance: dict = field(default_factory=dict)
@@ -205,10 +206,13 @@ class StudyResult:
             self.observed_order, self.passed = {}, False
             return
         x = self.sizes()
-        self.observed_order = {}
+        self.observed_order, self.observed_order_finest_pair = {}, {}
+        fine = np.argsort(x)[:2]                       # the two finest levels
         for norm in self.expected_order:
             e = np.array([lv.errors[norm] for lv in self.levels])
             self.observed_order[norm] = fitted_order(x, e)
+            self.observed_order_finest_pair[norm] = float(
+                observed_orders(x[fine[::-1]], e[fine[::-1]])[0])
         self.passed = not self.failing_norms()
 
     def failing_norms(self) -> set[str]:
@@ -238,7 +242,9 @@ class StudyResult:
             lines.append(level_row(i, lv, norms,
                                    {n: rates[n][i - 1] for n in norms} if i > 0 else None))
         for n, p in self.observed_order.items():
-            lines.append(f"  {n}: observed {p:.3f}, expected {self.expected_order[n]:.2f} "
+            pair = self.observed_order_finest_pair.get(n, float("nan"))
+            lines.append(f"  {n}: observed {p:.3f} (finest pair {pair:.3f}), expected "
+                         f"{self.expected_order[n]:.2f} "
                          f"+- {self.tolerance.get(n, 0.2):.2f}, finest {self.finest_error(n):.3e}"
                          f" <= cap {self.finest_cap.get(n, math.inf):.1e}")
         lines.append(f"  passed: {self.passed}")
