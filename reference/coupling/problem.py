@@ -28,7 +28,17 @@ not the projection's: the boundary flux is then the reaction of that row (the fl
 projection. (Replacing the projection's row instead leaves the fluid balance with its
 natural no-flux condition: an impermeable face.) Lower bound: p = tr(sigma^c)/3 is set by
 the mechanics, so the bath is a condition on rho0^f (a reference bath rho0^f = const, section
-``pinching``'s "unbounded flow", R60), a p bath is refused.
+``pinching``'s "unbounded flow", R60), a p bath is refused. Two additive options for it:
+
+- a lower bound whose flux is driven by the fluid's own h(J^*) (``TissueModel(lower_flux=
+  "fluid")``, reading LB-c) takes the p bath exactly as the upper bound does (p is then the
+  projection of h, a function of rho0^f);
+- ``Constraint("rho0_f", where, rho_bath, current=True)`` holds the current concentration
+  instead: rho0^f_a = J_a rho_bath at node a, J_a = int J N_a dV / int N_a dV the node's
+  mean dilatation (:meth:`CoupledProblem.nodal_dilatation`), the pull-back rho0^f =
+  J rho_bath of register R60 for a bound whose p is not the fluid's. Its row is
+  k (rho0^f_a - J_a(u) rho_bath), so the Jacobian gains -k rho_bath dJ_a/du in the block
+  (rho0_f, u) of those rows, dJ_a = int J (F^-T : dF) N_a dV / int N_a dV.
 
 Weak forms (w scalar test functions, v vector test functions, dV = dX or R dR dZ):
 
@@ -107,12 +117,16 @@ class Constraint:
     whose locations satisfy ``where``.
 
     where : X (dim, n) -> bool (n,); value : float or (X (dim, n), t) -> (n,).
+    current : field ``rho0_f`` only: ``value`` is a current concentration rho^f (a bath,
+        section ``curr-ref-mb``), held as rho0^f = J_a value with J_a the node's mean
+        dilatation (module docstring; default False: ``value`` is rho0^f itself).
     """
 
     field: str
     where: Callable[[np.ndarray], np.ndarray]
     value: float | Callable[[np.ndarray, float], np.ndarray] = 0.0
     component: int = 0
+    current: bool = False
 
 
 @dataclass(frozen=True)
@@ -266,10 +280,14 @@ class CoupledProblem:
     def _setup_constraints(self) -> None:
         self._cons: dict[str, list] = {n: [] for n in self.names}
         locs = self.asm.basis.doflocs
+        current = []
         for c in self.constraints:
             if c.field not in self.names:
                 raise ValueError(f"constraint field must be one of {self.names}, "
                                  f"got {c.field!r}")
+            if c.current and c.field != "rho0_f":
+                raise ValueError(f"current=True is a bath on rho0_f (a current "
+                                 f"concentration), not on {c.field!r}")
             sel = np.flatnonzero(np.asarray(c.where(locs), dtype=bool))
             if sel.size == 0:
                 raise ValueError(f"constraint on {c.field!r} (component {c.component}) "
@@ -282,15 +300,24 @@ class CoupledProblem:
             else:
                 local = sel
             self._cons[c.field].append((local, locs[:, sel], c.value))
+            if c.field == "rho0_f":
+                current.append((local, bool(c.current)))
         self._given = {}
         for n in self.names:
             self._given[n] = (np.unique(np.concatenate([loc for loc, _, _ in self._cons[n]]))
                               if self._cons[n] else np.zeros(0, dtype=int))
+        d = self._given["rho0_f"]
+        mask = np.zeros(d.size, dtype=bool)
+        for local, cur in current:                    # the last constraint of a dof wins
+            mask[np.searchsorted(d, local)] = cur
+        self._current_mask = mask
+        """Which of the rho0_f-constrained dofs (sorted) hold a current concentration."""
         self.constrained = dict(self._given)
         # p given where rho0^f is free: the bath. Its rows are the fluid balance's.
         self.bath = np.setdiff1d(self._given["p"], self._given["rho0_f"])
         self.constrained["p"] = np.intersect1d(self._given["p"], self._given["rho0_f"])
-        if self.bath.size and self.model.fluid == "lower":
+        if (self.bath.size and self.model.fluid == "lower"
+                and getattr(self.model, "lower_flux", "mean-stress") == "mean-stress"):
             raise ValueError(
                 "lower bound: the driving stress p = tr(sigma^c)/3 of (equalpr) is set by the "
                 "mechanics, so a bath cannot be a condition on p (the fluid balance would "
@@ -320,6 +347,50 @@ class CoupledProblem:
     def bath_values(self, t: float) -> np.ndarray:
         """The given p(t) on the bath dofs (sorted as :attr:`bath`)."""
         return self._values("p", t, self.bath)
+
+    @property
+    def current_bath(self) -> np.ndarray:
+        """The rho0_f dofs held at a current concentration (``Constraint(current=True)``)."""
+        return self.constrained["rho0_f"][self._current_mask]
+
+    def nodal_dilatation(self, x: np.ndarray) -> np.ndarray:
+        """J_a = int J N_a dV / int N_a dV at every scalar dof, J = det F: the node's mean
+        dilatation (the pull-back of a current bath, module docstring), (n_scalar,)."""
+        a = self.asm
+        J = np.linalg.det(a.deformation_gradient(self.layout.split(x)["u"]))
+        num, den = np.zeros(self.n_scalar), np.zeros(self.n_scalar)
+        np.add.at(num, self.sdofs, np.einsum("eq,eqa->ea", a.w * J, a.N))
+        np.add.at(den, self.sdofs, np.einsum("eq,eqa->ea", a.w, a.N))
+        return num / den
+
+    def dirichlet_targets(self, name: str, x: np.ndarray, t: float) -> np.ndarray:
+        """The values the constrained dofs of block ``name`` are held at in state ``x``:
+        :meth:`dirichlet_values`, times J_a at the dofs of a current bath."""
+        g = self.dirichlet_values(name, t)
+        if name == "rho0_f" and self._current_mask.any():
+            g = g.copy()
+            g[self._current_mask] *= self.nodal_dilatation(x)[self.current_bath]
+        return g
+
+    def _current_bath_entries(self, x: np.ndarray, ctx: StepContext) -> np.ndarray:
+        """Element matrices (e, a, m) of -k g_a dJ_a/du_m in the rows of the current-bath
+        dofs (zero elsewhere): the (rho0_f, u) block of their rows k (rho0^f_a - J_a g_a)."""
+        a = self.asm
+        u = self.layout.split(x)["u"]
+        num = []
+        for sl in a.chunks():
+            F, J, _, _, _ = self._kinematics(u, sl)
+            m9 = transpose(inv(F)).reshape(F.shape[:2] + (9,))
+            mB = np.einsum("eqx,eqxm->eqm", m9, a.B(sl))
+            num.append(np.einsum("eq,eqa,eqm->eam", a.w[sl] * J, a.N[sl], mB))
+        num = np.concatenate(num)
+        den = np.zeros(self.n_scalar)
+        np.add.at(den, self.sdofs, np.einsum("eq,eqa->ea", a.w, a.N))
+        coef = np.zeros(self.n_scalar)
+        g = self.dirichlet_values("rho0_f", ctx.t)[self._current_mask]
+        k = self.dirichlet_scale("rho0_f", ctx)
+        coef[self.current_bath] = -k * g / den[self.current_bath]
+        return coef[self.sdofs][..., None] * num
 
     def _traction_vector(self, ld: Load) -> np.ndarray:
         import skfem
@@ -668,7 +739,8 @@ class CoupledProblem:
             R = out[b]
             d = self.constrained[b]
             if d.size:
-                R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d] - self.dirichlet_values(b, ctx.t))
+                R[d] = self.dirichlet_scale(b, ctx) * (parts[b][d]
+                                                       - self.dirichlet_targets(b, x, ctx.t))
             if b == "rho0_f" and self.bath.size:
                 R[self.bath] = self.bath_scale(ctx) * (parts["p"][self.bath]
                                                        - self.bath_values(ctx.t))
@@ -697,7 +769,7 @@ class CoupledProblem:
             if d.size:                  # the Dirichlet rows k_b (x_d - g_d): both terms
                 k = self.dirichlet_scale(b, ctx)
                 total += k * (np.linalg.norm(parts[b][d])
-                              + np.linalg.norm(self.dirichlet_values(b, ctx.t)))
+                              + np.linalg.norm(self.dirichlet_targets(b, x, ctx.t)))
             if b == "rho0_f" and self.bath.size:
                 total += self.bath_scale(ctx) * (np.linalg.norm(parts["p"][self.bath])
                                                  + np.linalg.norm(self.bath_values(ctx.t)))
@@ -733,6 +805,14 @@ class CoupledProblem:
         positive): the reaction of the replaced fluid-balance rows, minus their unreplaced
         residual (the weak balance with the boundary term is R_rho + int_Gamma M.N w = 0)."""
         return -self._assembled(x, ctx, ("rho0_f",))["rho0_f"][self.bath]
+
+    def fluid_outflow(self, x: np.ndarray, ctx: StepContext) -> np.ndarray:
+        """int_Gamma M^f . N w dA at every dof whose fluid-balance row is replaced, the bath
+        dofs and the rho0_f-constrained ones (sorted, ``np.union1d`` of the two; kg/s,
+        axisymmetric per radian; outward positive): as :meth:`bath_outflow`, the reaction
+        of those rows."""
+        d = np.union1d(self.bath, self.constrained["rho0_f"])
+        return -self._assembled(x, ctx, ("rho0_f",))["rho0_f"][d]
 
     def _targets(self, rows, cols, r_off, c_off):
         """The replaced rows of a matrix with blocks ``rows`` x ``cols``: (matrix row,
@@ -807,6 +887,11 @@ class CoupledProblem:
             scale = {n: (self.bath_scale(ctx) if n == "bath" else self.dirichlet_scale(n, ctx))
                      for n in set(names)}
             K = rows_.apply(K, np.array([scale[n] for n in names]))
+        if self._current_mask.any() and ("rho0_f", "u") in pairs:
+            vals = [np.zeros(self.edofs[r].size * self.edofs[c].shape[1])
+                    if (r, c) != ("rho0_f", "u") else self._current_bath_entries(x, ctx).ravel()
+                    for (r, c) in pairs]
+            K.data += pat.assemble(np.concatenate(vals)).data
         return K
 
     def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...] | None = None,

@@ -17,6 +17,27 @@ Equations
       dP/dF = A^c + F^-T (x) (A^c^T : F + P^c) / 3 + s d(F^-T)/dF,
       d(F^-T)_iJ / dF_kL = -F^-1_Jk F^-1_Li.
 
+Two additive options of the lower bound (defaults: the reading R14, bit-identical):
+
+- ``lower_flux="fluid"`` (reading LB-c of the flux driver, scenes.md N3): the momentum
+  balance keeps ``(equalpr)``, but the stress that drives the fluid flux is the fluid's own
+  h(J^*) of ``(Pf)`` with ``(cavitation)``, J^* = det F rho0_sat / rho0^f (R3), as in the
+  upper bound: the "pressure difference, induced by the concentration difference" of
+  section ``swelling``. Default ``"mean-stress"``: p^f = tr(sigma^c)/3 (LB-a).
+- ``lower_growth="product"`` (register R16, option "product"): the fluid content enters
+  the collagen's kinematics through the fluid growth of ``(saturation)``,
+  F^g = F^gc F^gf, F^gf = (rho0^f / rho0_sat)^(1/3) 1, so that the stress-free state
+  swells with the fluid as with the collagen. With g_f = rho0^f / rho0_sat and the
+  collagen law evaluated at the effective content rho0^c g_f (its growth ratio becomes
+  J^gc g_f, its mass factor (rho0^c g_f / rho0^c_ini)^m, m the law's ``mass_exponent``):
+
+      P^c = g_f^(-m) P^c_law(F; rho0^c g_f),   A^c = g_f^(-m) A^c_law(F; rho0^c g_f),
+      dP^c/drho0^f = -(P^c + A^c : F) / (3 rho0^f),
+
+  (the mass factor rho0^c / rho0^c_ini is the collagen's: the fluid adds no network), and
+  dP^c/drho0^c keeps its form ((m - 1/3) P^c - A^c : F / 3) / rho0^c in these P^c, A^c.
+  Default ``"collagen"``: F^g = F^gc, the fluid content does not enter (R14).
+
 Units: stresses Pa, tangents Pa; F dimensionless; concentrations kg/m^3.
 Shapes: F ``(..., 3, 3)``, P ``(..., 3, 3)``, A ``(..., 3, 3, 3, 3)`` with
 A[..., i, J, k, L] = dP_iJ / dF_kL.
@@ -33,6 +54,8 @@ from reference.parameters import TENDON
 from reference.tensor import inv, transpose
 
 FLUID_MODELS = ("upper", "lower", "none")
+LOWER_FLUXES = ("mean-stress", "fluid")
+LOWER_GROWTHS = ("collagen", "product")
 
 
 class CollagenLaw(Protocol):
@@ -154,14 +177,28 @@ class TissueModel:
         ``"none"`` (collagen alone).
     fluid_law : a :class:`FluidLaw` for the upper bound (default :class:`PaperFluid`).
     kappa_f : fluid bulk modulus, Pa (Table ``parameters``: 1 GPa).
-    cavitation : apply the ``(cavitation)`` switch of F^ef (upper bound).
+    cavitation : apply the ``(cavitation)`` switch of F^ef (upper bound, and the lower
+        bound's flux driver with ``lower_flux="fluid"``).
+    lower_flux : lower bound only: ``"mean-stress"`` (LB-a, default) or ``"fluid"`` (LB-c),
+        the stress that drives the fluid flux (module docstring).
+    lower_growth : lower bound only: ``"collagen"`` (F^g = F^gc, default) or ``"product"``
+        (F^g = F^gc F^gf, module docstring).
     """
 
     def __init__(self, collagen: CollagenLaw | None = None, *, fluid: str = "upper",
                  fluid_law: FluidLaw | None = None, kappa_f: float = TENDON.kappa_f,
-                 cavitation: bool = True):
+                 cavitation: bool = True, lower_flux: str = "mean-stress",
+                 lower_growth: str = "collagen"):
         if fluid not in FLUID_MODELS:
             raise ValueError(f"fluid must be one of {FLUID_MODELS}, got {fluid!r}")
+        if lower_flux not in LOWER_FLUXES:
+            raise ValueError(f"lower_flux must be one of {LOWER_FLUXES}, got {lower_flux!r}")
+        if lower_growth not in LOWER_GROWTHS:
+            raise ValueError(f"lower_growth must be one of {LOWER_GROWTHS}, "
+                             f"got {lower_growth!r}")
+        if fluid != "lower" and (lower_flux != "mean-stress" or lower_growth != "collagen"):
+            raise ValueError(f"lower_flux and lower_growth are options of fluid='lower', "
+                             f"got fluid={fluid!r}")
         if not (np.isfinite(kappa_f) and kappa_f > 0):
             raise ValueError(f"kappa_f must be finite and > 0, got {kappa_f!r}")
         self.collagen = collagen if collagen is not None else WLCCollagen()
@@ -169,10 +206,39 @@ class TissueModel:
         self.fluid_law = fluid_law if fluid_law is not None or fluid != "upper" else PaperFluid()
         self.kappa_f = float(kappa_f)
         self.cavitation = bool(cavitation)
+        self.lower_flux = lower_flux
+        self.lower_growth = lower_growth
+
+    @property
+    def fluid_growth(self) -> bool:
+        """Whether the fluid content enters the collagen's kinematics (``lower_growth``
+        "product")."""
+        return self.lower_growth == "product"
+
+    def _mass_exponent(self) -> int:
+        m = getattr(self.collagen, "mass_exponent", None)
+        if m is None:
+            raise NotImplementedError(f"{type(self.collagen).__name__} has no mass_exponent: "
+                                      f"the growth derivatives of P^c are not known")
+        return m
 
     def _c(self, F, f: QuadratureFields, what: str):
         law = getattr(self.collagen, what)
-        return law(F, rho0_c=f.rho0_c, rho0_c_ini=f.rho0_c_ini, axes=f.axes)
+        if not self.fluid_growth:
+            return law(F, rho0_c=f.rho0_c, rho0_c_ini=f.rho0_c_ini, axes=f.axes)
+        g_f = np.asarray(f.rho0_f, dtype=float) / np.asarray(f.rho0_f_sat, dtype=float)
+        out = law(F, rho0_c=np.asarray(f.rho0_c, dtype=float) * g_f,
+                  rho0_c_ini=f.rho0_c_ini, axes=f.axes)
+        scale = g_f ** (-self._mass_exponent())
+        return out * np.reshape(scale, np.shape(scale) + (1,) * (out.ndim - np.ndim(scale)))
+
+    def _collagen_fluid_derivative(self, F, f: QuadratureFields) -> np.ndarray:
+        """dP^c/drho0^f = -(P^c + A^c : F) / (3 rho0^f) of the product growth (module
+        docstring), (..., 3, 3)."""
+        P_c = self._c(F, f, "first_piola")
+        A_c = self._c(F, f, "tangent")
+        rho = np.asarray(f.rho0_f, dtype=float)[..., None, None]
+        return -(P_c + np.einsum("...iJkL,...kL->...iJ", A_c, F)) / (3.0 * rho)
 
     def _f(self, F, f: QuadratureFields, what: str):
         law = getattr(self.fluid_law, what)
@@ -204,8 +270,13 @@ class TissueModel:
         Upper bound: P^f = J h(J^*) F^-T with J^* = J rho0_f_sat / rho0^f (``(Pf)``,
         ``(saturation)``, ``(cavitation)``), so dP/drho0^f = -J h'(J^*) J^* / rho0^f F^-T
         (zero on the cavitated branch). Lower bound ``(equalpr)`` (R14) and collagen alone:
-        zero, the stress does not depend on the fluid content.
+        zero, the stress does not depend on the fluid content; with ``lower_growth``
+        "product" dP = dP^c + (dP^c : F / 3) F^-T, dP^c from the module docstring.
         """
+        if self.fluid == "lower" and self.fluid_growth:
+            dPc = self._collagen_fluid_derivative(F, fields)
+            s = np.einsum("...ij,...ij->...", dPc, F) / 3.0
+            return dPc + s[..., None, None] * transpose(inv(F))
         if self.fluid != "upper":
             return np.zeros(np.shape(F))
         from reference.fluid import fluid_mean_stress_derivative
@@ -226,19 +297,18 @@ class TissueModel:
         collagen law's ``mass_exponent``, R2), dP^c/drho0^c = ((m - 1/3) P^c
         - (1/3) A^c : F) / rho0^c, A^c = dP^c/dF. Upper bound: the fluid stress does not
         depend on rho0^c. Lower bound ``(equalpr)``: dP = dP^c + (dP^c : F / 3) F^-T and
-        p = P^c : F / (3 J), so dp = dP^c : F / (3 J). Shapes (..., 3, 3) and (...,).
+        p = P^c : F / (3 J), so dp = dP^c : F / (3 J); with ``lower_flux`` "fluid" the
+        driving stress is the fluid's h(J^*): dp = 0. Shapes (..., 3, 3) and (...,).
         """
-        m = getattr(self.collagen, "mass_exponent", None)
-        if m is None:
-            raise NotImplementedError(f"{type(self.collagen).__name__} has no mass_exponent: "
-                                      f"the growth derivative dP^c/drho0^c is not known")
+        m = self._mass_exponent()
         P_c = self._c(F, fields, "first_piola")
         A_c = self._c(F, fields, "tangent")
         c = np.asarray(fields.rho0_c, dtype=float)[..., None, None]
         dPc = ((m - 1.0 / 3.0) * P_c - np.einsum("...iJkL,...kL->...iJ", A_c, F) / 3.0) / c
         s = np.einsum("...ij,...ij->...", dPc, F) / 3.0
         if self.fluid == "lower":
-            return dPc + s[..., None, None] * transpose(inv(F)), s / np.linalg.det(F)
+            dp = (np.zeros(s.shape) if self.lower_flux == "fluid" else s / np.linalg.det(F))
+            return dPc + s[..., None, None] * transpose(inv(F)), dp
         return dPc, np.zeros(s.shape)
 
     def fluid_pressure(self, F: np.ndarray, fields: QuadratureFields
@@ -253,11 +323,13 @@ class TissueModel:
           dp/drho0^f = -h' J^* / rho0^f.
         - Lower bound: p = tr(sigma^c) / 3, ``(equalpr)`` (R14, R31; the reading LB-a of the
           flux driver): with s = P^c : F / 3, p = s / J and
-          dp/dF = (A^c^T : F + P^c) / (3 J) - p F^-T; it does not depend on rho0^f.
+          dp/dF = (A^c^T : F + P^c) / (3 J) - p F^-T; it does not depend on rho0^f
+          (with ``lower_growth`` "product": dp/drho0^f = (dP^c/drho0^f : F) / (3 J)).
+        - Lower bound with ``lower_flux`` "fluid" (LB-c): the upper bound's h(J^*).
         """
         J = np.linalg.det(F)
         FiT = transpose(inv(F))
-        if self.fluid == "upper":
+        if self.fluid == "upper" or (self.fluid == "lower" and self.lower_flux == "fluid"):
             from reference.fluid import fluid_mean_stress, fluid_mean_stress_derivative
 
             rho = np.asarray(fields.rho0_f, dtype=float)
@@ -272,6 +344,9 @@ class TissueModel:
             p = np.einsum("...ij,...ij->...", P_c, F) / (3.0 * J)
             dp = ((np.einsum("...iJkL,...iJ->...kL", A_c, F) + P_c) / (3.0 * J)[..., None, None]
                   - p[..., None, None] * FiT)
+            if self.fluid_growth:
+                dPc = self._collagen_fluid_derivative(F, fields)
+                return p, dp, np.einsum("...ij,...ij->...", dPc, F) / (3.0 * J)
             return p, dp, np.zeros(np.shape(J))
         raise ValueError("fluid='none' has no fluid pressure")
 

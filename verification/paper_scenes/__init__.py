@@ -13,6 +13,7 @@ from pathlib import Path
 
 from verification.paper_scenes import bolus as _bolus  # noqa: F401 (registers)
 from verification.paper_scenes import constriction as _constriction  # noqa: F401 (registers)
+from verification.paper_scenes import swelling as _swelling  # noqa: F401 (registers)
 from verification.paper_scenes import resnorms as _resnorms  # noqa: F401
 from verification.paper_scenes.runner import (SceneDirectoryError, SceneRunError, load_summary,
                                               run_scene)
