@@ -123,6 +123,10 @@ class MichaelisMenten:
     needs = ("rho_s", "rho0_c")
     depends = ("rho_s", "J")
 
+    def __post_init__(self):        # the constants, at construction (ValueError naming one)
+        sources.michaelis_menten_constants(rho_cell=self.rho_cell, k_max=self.k_max,
+                                           rho_s_m=self.rho_s_m)
+
     def rates(self, q: dict) -> tuple[dict, dict]:
         """({species: Pi}, {(species, variable): dPi/dvariable}) at the quadrature points."""
         J, rs = q["J"], q["rho_s"]
@@ -146,6 +150,9 @@ class FirstOrderFluid:
     species = ("f", "c")
     needs = ("rho0_c",)
     depends = ("rho0_f",)
+
+    def __post_init__(self):
+        sources.first_order_constants(rho0_f_ini=self.rho0_f_ini, k_f=self.k_f)
 
     def rates(self, q: dict) -> tuple[dict, dict]:
         s = sources.first_order_fluid_sink(rho0_f=q["rho0_f"], rho0_f_ini=self.rho0_f_ini,
@@ -174,6 +181,8 @@ class StrainEnergy:
     depends = ("Fbar", "rho0_c")
 
     def __post_init__(self):
+        sources.strain_energy_constants(psi_F_star=self.psi_F_star, m=self.m,
+                                        k_psi=self.k_psi)
         if self.donor not in sources.DONOR_SPECIES:
             raise ValueError(f"StrainEnergy donor must be one of {sources.DONOR_SPECIES}, "
                              f"got {self.donor!r}")

@@ -141,3 +141,24 @@ def test_chain_stretch_ratio_is_r_over_L_and_does_not_raise_beyond_locking():
     np.testing.assert_allclose(
         collagen_chain_stretch_ratio(net, np.eye(3), rho0_c=62.5, rho0_c_ini=500.0),
         2.0 * net.r0 / net.params.L, rtol=1e-14)
+
+
+@pytest.mark.parametrize("cls,kwargs,name", [
+    ("MichaelisMenten", dict(rho_cell=0.2, k_max=-5.0, rho_s_m=0.2), "k_max"),
+    ("MichaelisMenten", dict(rho_cell=0.2, k_max=5.0, rho_s_m=0.0), "rho_s_m"),
+    ("FirstOrderFluid", dict(k_f=-0.07, rho0_f_ini=400.0), "k_f"),
+    ("StrainEnergy", dict(k_psi=1.0, psi_F_star=-1.0), "psi_F_star"),
+])
+def test_coupled_reactions_check_their_constants_at_construction(cls, kwargs, name):
+    from reference.coupling import species
+
+    with pytest.raises(ValueError, match=name):
+        getattr(species, cls)(**kwargs)
+
+
+def test_coupled_reactions_with_valid_constants_build():
+    from reference.coupling.species import FirstOrderFluid, MichaelisMenten, StrainEnergy
+
+    MichaelisMenten(rho_cell=0.2, k_max=5.0, rho_s_m=0.2)
+    FirstOrderFluid(k_f=0.07, rho0_f_ini=400.0)
+    StrainEnergy(k_psi=1.0, psi_F_star=0.0)
