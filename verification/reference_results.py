@@ -50,7 +50,10 @@ def references() -> dict[str, dict]:
 def describe(name: str, ref: dict) -> str:
     rec = ref["record"]
     rev = str(rec.get("provenance", {}).get("git_revision"))[:12]
-    if ref["kind"] == "scene":
+    if ref["kind"] == "scene" and "failed" in rec:
+        what = (f"the run fails at {rec['failed']['at_s']:g} s (what it computed until "
+                f"{rec['failed']['last_converged_s']:g} s is kept)")
+    elif ref["kind"] == "scene":
         n_bands = len(rec.get("bands", {}))
         what = ("headline quantities" + (f", {n_bands} with GCI bands" if n_bands else "")
                 if "headline" in rec else "one-step analysis")

@@ -51,6 +51,13 @@ SCHEMAS = {
          "history": {"type": "object", "required": ["t"]}, "bands": OBJ,
          "provenance": PROVENANCE},
         ["scene", "headline", "outputs", "steps", "history", "provenance"]),
+    "growthref.scene-failure/1": _record(
+        "failed scene run", "`DIR/failure.json` of a scene run that stopped (a step failed "
+        "after every dt cut); the checkpoint holds the last converged state",
+        {"message": STR, "failed_at_s": NUM, "last_converged_s": NUM, "culprit": OBJ,
+         "scene": OBJ, "history": {"type": "object", "required": ["t"]}, "steps": ARR,
+         "provenance": PROVENANCE},
+        ["message", "failed_at_s", "last_converged_s", "history", "provenance"]),
     "growthref.scene-analysis/1": _record(
         "one-step scene analysis", "`DIR/summary.json` of a scene that runs itself "
         "(Table `resnorms`)",
@@ -128,7 +135,10 @@ MEANING = {
     "result": "the analysis' result", "text": "the summary lines printed",
     "agrees": "whether every field of every result agrees",
     "against": "the reference (a study or crosscheck:CASE)",
-    "reference": "what the reference is", "results": "per compared file: its fields' norms",
+    "reference": "what the reference is", "message": "what failed, where and why",
+    "failed_at_s": "the time the failed step was to reach",
+    "last_converged_s": "the last converged time (the checkpoint's)",
+    "culprit": "the field and element named by the solver, its residual history", "results": "per compared file: its fields' norms",
     "fields": "field -> L2, max, where_max (coordinates, then t), tolerance (incl. our "
               "band), agrees", "studies": "the study records, in the order asked",
     "execution": "serial or dask (scheduler, workers, wall time)",

@@ -292,3 +292,35 @@ def test_every_shipped_scene_runs_its_quick_form(name, tmp_path):
         assert (tmp_path / f).stat().st_size > 0
     assert ({Path(f).stem for f in s["outputs"]["figures"]}
             == set(load_scene(name).meta.get("figures", [])))
+
+
+def test_a_failed_run_names_the_culprit_and_keeps_what_it_computed(tmp_path, monkeypatch):
+    """Every solve of the third step fails: after the dt cuts the run stops with
+    SceneRunError naming step and time, failure.json (growthref.scene-failure/1) holds the
+    history up to the last converged step, and the checkpoint that state."""
+    import importlib
+
+    from verification.schemas import validate
+
+    marching = importlib.import_module("reference.coupling.march")   # the module
+
+    real = marching.solve_step
+    calls = {"n": 0}
+
+    def failing_after_two_steps(solver, problem, x0, ctx, **options):
+        rec = real(solver, problem, x0, ctx, **options)
+        if ctx.t > 0.5 + 1e-12:               # the quick form's third step onwards
+            rec.converged, rec.x = False, None
+            calls["n"] += 1
+        return rec
+    monkeypatch.setattr(marching, "solve_step", failing_after_two_steps)
+    with pytest.raises(SceneRunError, match=r"step 3 \(t = 0.75 s\) failed"):
+        run_scene(load_scene("constriction-upper", quick=True), tmp_path, progress=False)
+    f = json.loads((tmp_path / "failure.json").read_text())
+    validate(f)
+    assert f["last_converged_s"] == 0.5 and f["failed_at_s"] == 0.75
+    assert f["history"]["t"] == [0.0, 0.25, 0.5] and len(f["steps"]) == 2
+    assert calls["n"] == 5                    # the attempt and four dt cuts
+    with np.load(tmp_path / "checkpoint.npz") as z:
+        assert int(z["step"]) == 2
+    assert not (tmp_path / "summary.json").exists()

@@ -18,6 +18,10 @@ at a time, dt cut and retried inside a step when a solve fails) and writes into
   quantities, the per-step solver records, ``history``), ``history.csv`` and the figures
   the scene names (PNG, named by the paper's figure labels).
 
+A step that fails after every dt cut stops the run with the culprit named
+(:class:`SceneRunError`); ``failure.json`` then holds the message, the history and the
+per-step records up to the last converged step, the checkpoint that state.
+
 Nothing is downloaded; every file is written through :func:`reference.atomic.atomic_path`.
 """
 
@@ -167,9 +171,10 @@ def run_scene(scene: Scene, out_dir: str | Path, *, resume: bool = False,
         except CoupledStepError as exc:
             if bar is not None:
                 bar.close()
-            raise SceneRunError(f"scene {scene.name}: step {n} (t = {times[n]:.6g} s) failed:"
-                                f" {exc}; the last converged state (t = {times[n - 1]:.6g} s)"
-                                f" is in {ck}") from exc
+            msg = (f"scene {scene.name}: step {n} (t = {times[n]:.6g} s) failed: {exc}; the "
+                   f"last converged state (t = {times[n - 1]:.6g} s) is in {ck}")
+            _write_failure(out, scene, kind, msg, exc, float(times[n]), history, records)
+            raise SceneRunError(msg + f"; the run so far in {out / FAILURE}") from exc
         wall = time.perf_counter() - t0
         x = run.states[-1]
         rec = run.records[-1]
@@ -235,6 +240,30 @@ def _run_analysis(scene: Scene, kind, out: Path, *, resume: bool, progress: bool
         "outputs": {"figures": [Path(f).name for f in figures]}}
     write_json_atomic(str(out / "summary.json"), summary)
     return summary
+
+
+FAILURE = "failure.json"
+
+
+def _write_failure(out: Path, scene, kind, message: str, exc, t_failed: float,
+                   history: dict, records: list) -> None:
+    """What a failed run leaves besides its checkpoint: the culprit, the history and the
+    per-step records up to the last converged step (``growthref.scene-failure/1``)."""
+    from verification.convergence import write_json_atomic
+    from verification.provenance import provenance
+
+    write_json_atomic(str(out / FAILURE), {
+        "schema": "growthref.scene-failure/1", "message": message,
+        "failed_at_s": t_failed, "last_converged_s": history["t"][-1],
+        "culprit": {"field": getattr(exc, "field", None),
+                    "element": getattr(exc, "element", None),
+                    "residuals": list(getattr(exc, "history", []) or [])},
+        "scene": scene.as_dict(), "history": history, "steps": records,
+        "provenance": provenance(scene=scene.name, quick=scene.quick,
+                                 solver={"method": kind.solver, **{
+                                     k: v for k, v in kind.options.items()
+                                     if isinstance(v, (str, int, float, bool))}},
+                                 mesh=kind.mesh_record())})
 
 
 def _output(out: Path, kind, x, t: float, index: int, outputs: list) -> tuple[float, str]:
