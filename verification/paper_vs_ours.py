@@ -234,7 +234,126 @@ def _row_bolus_growth(r):
             "solute mass (scenes.md 3.5)")
 
 
+SWELLING = ("swelling", "swelling-lbc", "swelling-lbc-product")
+SWELLING_LABEL = {"swelling": "LB-a, collagen-only growth (default, R14)",
+                  "swelling-lbc": "LB-c, collagen-only growth",
+                  "swelling-lbc-product": "LB-c, product growth F^gc F^gf"}
+
+
+def swelling_numbers(history: dict, t_switch: float = 25.0, rho_ini: float = 400.0,
+                     rho_bath: float = 410.0) -> dict:
+    """The swelling scene's comparable numbers from its history (a completed or a failed
+    run): volume changes, the transport stage's time scale, the collagen range at the last
+    time."""
+    import numpy as np
+
+    t, V = np.asarray(history["t"]), np.asarray(history["volume"])
+    V0 = V[0]
+    out = {"t_last_s": float(t[-1]), "volume_change_last": float(V[-1] / V0 - 1.0),
+           "collagen_min_last": float(history["rho0_c_min"][-1]),
+           "collagen_max_last": float(history["rho0_c_max"][-1])}
+    if t[-1] >= t_switch - 1e-9:
+        i = int(np.argmin(np.abs(t - t_switch)))
+        exc = np.asarray(history["mean_rho0_f"][: i + 1]) - rho_ini
+        peak = float(np.max(exc))
+        out["volume_change_transport"] = float(V[i] / V0 - 1.0)
+        out["t63_s"] = float(t[int(np.argmax(exc >= 0.63 * peak))]) if peak > 0 else None
+        out["axis_rise_fraction"] = float((history["rho0_f_axis"][i] - rho_ini)
+                                          / (rho_bath - rho_ini))
+        out["volume_change_growth"] = float((V[-1] - V[i]) / V0)
+    return out
+
+
+def _sw(r, name) -> tuple[dict, str | None]:
+    rec = r[name]
+    return rec["numbers"], (f"fails at {rec['failed']['at_s']:g} s" if "failed" in rec else None)
+
+
+def _per_reading(r, key, fmt, criterion):
+    parts, agree = [], []
+    for name in SWELLING:
+        n, failed = _sw(r, name)
+        v = n.get(key) if not failed or key == "volume_change_transport" else None
+        if failed and v is None:
+            parts.append(f"{SWELLING_LABEL[name]}: {failed} (at {n['t_last_s']:g} s: "
+                         f"V/V0 - 1 = {100 * n['volume_change_last']:.2f} %, collagen "
+                         f"{n['collagen_min_last']:.0f}-{n['collagen_max_last']:.0f})")
+            continue
+        parts.append(f"{SWELLING_LABEL[name]}: {fmt(v)}" + (f" ({failed} later)" if failed
+                                                           else ""))
+        if v is not None and criterion(v):
+            agree.append(SWELLING_LABEL[name])
+    return "; ".join(parts), agree
+
+
+def _row_swelling_transport(r):
+    ours, agree = _per_reading(r, "volume_change_transport", lambda v: f"{100 * v:.2f} %",
+                               lambda v: abs(v - 0.016) <= 0.003)
+    return (ours, "agree" if agree else "differ",
+            "criterion: within 0.3 percentage points of 1.6 %"
+            + (f"; met by {', '.join(agree)}" if agree else "; met by no reading")
+            + ". Under LB-a the bath does not drive the interior (N3): the change is a "
+              "boundary layer that halves with each mesh refinement")
+
+
+def _row_swelling_timescale(r):
+    parts, agree = [], []
+    for name in SWELLING:
+        n, _ = _sw(r, name)
+        if "t63_s" not in n:
+            parts.append(f"{SWELLING_LABEL[name]}: did not reach 25 s")
+            continue
+        parts.append(f"{SWELLING_LABEL[name]}: mean uptake at 63 % of its peak at "
+                     f"{n['t63_s']:g} s, axis at {abs(100 * n['axis_rise_fraction']):.0f} % of "
+                     f"the bath excess by 25 s")
+        if n["t63_s"] is not None and n["t63_s"] <= 25.0 and n["axis_rise_fraction"] >= 0.1:
+            agree.append(SWELLING_LABEL[name])
+    return ("; ".join(parts), "agree" if agree else "differ",
+            "criterion: the uptake reaches 63 % of its peak before 25 s and reaches the "
+            "interior (the fluid on the axis has risen by 10 % of the bath excess by then, "
+            "not only in the bathed elements)" + (f"; met by {', '.join(agree)}" if agree
+                                                    else "; met by no reading") + " (N3)")
+
+
+def _row_swelling_growth(r):
+    ours, agree = _per_reading(r, "volume_change_growth", lambda v: f"{100 * v:.2f} %",
+                               lambda v: abs(v - 0.068) <= 0.01)
+    return (ours, "agree" if agree else "differ",
+            "criterion: within 1 percentage point of 6.8 %" + (
+                f"; met by {', '.join(agree)}" if agree else "; met by no reading")
+            + ". R16: with the printed k^f = 0.07 1/s the bath nodes reach the ODE bound "
+              "1760 kg/m^3; LB-c runs collapse at a corner once the pores cavitate (N13)")
+
+
+def _row_swelling_collagen(r):
+    parts, agree = [], []
+    for name in SWELLING:
+        n, failed = _sw(r, name)
+        rng = f"{n['collagen_min_last']:.1f}-{n['collagen_max_last']:.1f} kg/m^3"
+        parts.append(f"{SWELLING_LABEL[name]}: " + (f"{failed}; {rng} at {n['t_last_s']:g} s"
+                                                   if failed else f"{rng} at 1800 s"))
+        if not failed and n["collagen_min_last"] >= 585 * 0.97 and \
+                n["collagen_max_last"] <= 626 * 1.03:
+            agree.append(SWELLING_LABEL[name])
+    return ("; ".join(parts), "agree" if agree else "differ",
+            "criterion: the range within 3 % of 585-626" + (
+                f"; met by {', '.join(agree)}" if agree else "; met by no reading")
+            + ". R16: the printed gain needs k^f T = 12.6, not 0.07 x 1800 = 126")
+
+
 ROWS = [
+    Row("swelling", "figure volume_evolution",
+        "A rapid, fluid-transport-dominated swelling of 1.6 % between 0 and 25 s.",
+        "R14, R16, N3, N5", _row_swelling_transport, SWELLING[1:]),
+    Row("swelling", "figure volume_evolution (caption)",
+        "The fluid-transport-dominated regime lasts until 25 s.", "N3",
+        _row_swelling_timescale, SWELLING[1:]),
+    Row("swelling", "figure volume_evolution",
+        "Between 25 and 1800 s a further 6.8 % of V0 from collagen production (8.4 % in all).",
+        "R16, N6, N11, N13", _row_swelling_growth, SWELLING[1:]),
+    Row("swelling", "figure after_growth",
+        "Collagen between 585 and 626 kg/m^3 after 1800 s.", "R2, R16, N6",
+        _row_swelling_collagen, SWELLING[1:]),
     Row("bolus", "figure eg3conc",
         "Collagen concentration at t = 5e-2 s (field, no numbers).", "R7, R9, R40",
         _row_eg3conc),
@@ -300,14 +419,32 @@ def compact(summary: dict) -> dict:
 
 
 def run_scenes(names, *, bands: bool, out_root: Path) -> dict:
-    from verification.paper_scenes import load_scene
+    from verification.paper_scenes import SceneRunError, load_scene
 
     results = {}
     for name in names:
         print(f"running {name} (full form)", file=sys.stderr, flush=True)
         scene = load_scene(name)
-        s = run_or_reuse(scene, out_root / name)
+        out = out_root / name
+        try:
+            s = run_or_reuse(scene, out) if not (out / "failure.json").exists() else None
+        except SceneRunError:
+            s = None
+        if s is None:                        # a failed run: what it computed until then
+            with open(out / "failure.json") as fh:
+                f = json.load(fh)
+            results[name] = {"failed": {"at_s": f["failed_at_s"],
+                                        "last_converged_s": f["last_converged_s"],
+                                        "message": f["message"][:400]},
+                             "provenance": compact({"provenance": f["provenance"],
+                                                    "scene": f["scene"]})["provenance"],
+                             "scene_file": Path(f["scene"]["file"]).name,
+                             "numbers": swelling_numbers(f["history"])
+                             if name in SWELLING else {}}
+            continue
         results[name] = compact(s)
+        if name in SWELLING:
+            results[name]["numbers"] = swelling_numbers(s["history"])
         if bands and "headline" in s:
             b = convergence(scene, out_root / name, s)
             results[name]["bands"] = b["quantities"]
