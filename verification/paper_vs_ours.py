@@ -341,7 +341,26 @@ def _row_swelling_collagen(r):
             + ". R16: the printed gain needs k^f T = 12.6, not 0.07 x 1800 = 126")
 
 
+def _row_tension(r):
+    g = r["uniaxial"]["growth"]
+    up = g["upper"]
+    return (f"uniform growth 500 -> 600 kg/m^3: force per initial area at equal stretch x "
+            f"{up['P33_ratio_min']:.4f} (= (600/500)^(2/3), every coupling); Cauchy stress "
+            f"x {up['sigma33_ratio_min']:.4f}; stretch at r/L = 0.99 "
+            f"{up['test_stretch_at_r/L=0.99']['before']:.4f} before, "
+            f"{up['test_stretch_at_r/L=0.99']['after']:.4f} after (upper bound)",
+            "agree" if min(v["P33_ratio_min"] for v in g.values()) > 1.0 else "differ",
+            "criterion: more force at every stretch (stiffer) and at the chains' locking "
+            "stretch (stronger) than before growth. With the mass-specific energy (R2) the "
+            "grown tissue is stiffer as a structure (its cross-section carries more chains); "
+            "per current area the stress is unchanged and so is the locking stretch; with the "
+            "printed, concentration-free energy it would be weaker (R80)")
+
+
 ROWS = [
+    Row("uniaxial", "figure stress_strain",
+        "The grown tissue is stiffer and stronger due to its higher collagen concentration.",
+        "R2, R80, R81", _row_tension),
     Row("swelling", "figure volume_evolution",
         "A rapid, fluid-transport-dominated swelling of 1.6 % between 0 and 25 s.",
         "R14, R16, N3, N5", _row_swelling_transport, SWELLING[1:]),
@@ -418,12 +437,31 @@ def compact(summary: dict) -> dict:
     return out
 
 
+def _uniaxial(out: Path) -> dict:
+    """The tension test before and after uniform growth (``growthref run uniaxial``,
+    full form): its growth ratios."""
+    from verification.scenes import run_uniaxial
+
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "uniaxial.json"
+    if run_uniaxial(json_path=str(path), quick=False) != 0:
+        raise RuntimeError("the uniaxial scene failed its FE check; see its output")
+    with open(path) as fh:
+        rec = json.load(fh)
+    prov = rec["provenance"]
+    return {"growth": rec["growth"], "scene_file": "(growthref run uniaxial)",
+            "provenance": {k: prov.get(k) for k in ("git_revision", "git_dirty", "version")}}
+
+
 def run_scenes(names, *, bands: bool, out_root: Path) -> dict:
     from verification.paper_scenes import SceneRunError, load_scene
 
     results = {}
     for name in names:
         print(f"running {name} (full form)", file=sys.stderr, flush=True)
+        if name == "uniaxial":               # the tension test (a check of the laws)
+            results[name] = _uniaxial(out_root / name)
+            continue
         scene = load_scene(name)
         out = out_root / name
         try:

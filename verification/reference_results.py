@@ -53,6 +53,8 @@ def describe(name: str, ref: dict) -> str:
     if ref["kind"] == "scene" and "failed" in rec:
         what = (f"the run fails at {rec['failed']['at_s']:g} s (what it computed until "
                 f"{rec['failed']['last_converged_s']:g} s is kept)")
+    elif ref["kind"] == "scene" and "growth" in rec:
+        what = "tension test before and after uniform growth: force and stress ratios"
     elif ref["kind"] == "scene":
         n_bands = len(rec.get("bands", {}))
         what = ("headline quantities" + (f", {n_bands} with GCI bands" if n_bands else "")
