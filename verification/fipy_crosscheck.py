@@ -9,7 +9,7 @@ Cases
    (``enzymekineticseq``, k_max = 5 1/s, rho_cell = 0.2, rho_s_m = 0.2 kg/m^3), a = 1,
    D = 1e-2, u(0, t) = 1, u(1, t) = 0, u(x, 0) = 1 - x, t in [0, 0.1], dt = 0.6/n. No
    exact solution: both codes' orders come from their own grid sequences.
-3. ``fluid-nonlinear-diffusion``: from :mod:`verification.fipy_fluid` (the fluid helper's
+3. ``fluid-nonlinear-diffusion``: from :mod:`verification.fipy_fluid` (the fluid cross-check's
    module) when it exists.
 
 Method: FiPy cell-centred grids with n = 27, 81, 243, 729 cells (ratio 3, so every

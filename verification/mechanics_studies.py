@@ -1,4 +1,4 @@
-"""Order-of-accuracy and locking studies of the finite-strain mechanics (issue 4).
+"""Order-of-accuracy and locking studies of the finite-strain mechanics.
 
 Manufactured solutions (``mms.mechanics``): a smooth displacement u(X), concentration
 fields with growth where rho0_c != rho0_c_ini and fluid growth that puts part of the

@@ -105,7 +105,7 @@ class WLCCollagen:
     """The worm-like-chain network of ``(wlcmeq)`` with growth, from ``reference.collagen``."""
 
     def __init__(self, network=None, **options):
-        from reference.collagen import WormLikeChainNetwork  # the collagen helper's law
+        from reference.collagen import WormLikeChainNetwork  # the collagen law (layer 1)
 
         self.network = network if network is not None else WormLikeChainNetwork(TENDON)
         self.options = options   # e.g. scaling=..., passed through

@@ -15,7 +15,7 @@ from reference.registry import LAYER1_MODULES, all_equations
 
 READINGS = Path(__file__).resolve().parents[2] / "docs" / "readings"
 
-# (module, function, label, departs) for every pointwise law issue 2 asks for
+# (module, function, label, departs) for every pointwise law of the paper
 REQUIRED = [
     ("reference.kinematics", "jacobian", "massbalcurr", False),
     ("reference.kinematics", "isotropic_growth", "isotropicgrowth", False),

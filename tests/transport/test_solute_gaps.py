@@ -1,5 +1,5 @@
 """Tensor D-bar, Neumann flux data, the SUPG norm's reaction part and the BDF2 mass
-bookkeeping of the solute solver (issue 3 gaps), each with its negative control."""
+bookkeeping of the solute solver (the gaps a review found), each with its negative control."""
 
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ from verification import fipy_crosscheck as fc
 
 
 def test_crosscheck_main_quick(tmp_path, monkeypatch):
-    # the fluid helper's case is its own test's business; here only its wiring is checked
+    # the fluid case is its own test's business; here only its wiring is checked
     stub = {"case": "fluid-stub", "scheme": "-", "n_cells": 0, "agreement": 0.0,
             "tolerance": 1.0, "passed": True, "our_order": 2.0, "fipy_order": 2.0}
     monkeypatch.setattr(fc, "fluid_records", lambda quick: [stub])

@@ -233,7 +233,7 @@ def _run_analysis(scene: Scene, kind, out: Path, *, resume: bool, progress: bool
     summary = {
         "schema": "growthref.scene-analysis/1",
         "provenance": provenance(scene=scene.name, quick=scene.quick,
-                                 solver={"method": kind.solver, **kind.options},
+                                 solver={"method": kind.solver, **_plain(kind.options)},
                                  mesh=mr, readings=readings),
         "scene": scene.as_dict(), "result": result, "text": kind.text(result),
         "wall_s": time.perf_counter() - t0,
@@ -243,6 +243,12 @@ def _run_analysis(scene: Scene, kind, out: Path, *, resume: bool, progress: bool
 
 
 FAILURE = "failure.json"
+
+
+def _plain(options: dict) -> dict:
+    """Solver options as JSON values (a callable, e.g. a linear solver object, by repr)."""
+    return {k: v if isinstance(v, (str, int, float, bool, type(None))) else repr(v)
+            for k, v in options.items()}
 
 
 def _write_failure(out: Path, scene, kind, message: str, exc, t_failed: float,
@@ -260,9 +266,7 @@ def _write_failure(out: Path, scene, kind, message: str, exc, t_failed: float,
                     "residuals": list(getattr(exc, "history", []) or [])},
         "scene": scene.as_dict(), "history": history, "steps": records,
         "provenance": provenance(scene=scene.name, quick=scene.quick,
-                                 solver={"method": kind.solver, **{
-                                     k: v for k, v in kind.options.items()
-                                     if isinstance(v, (str, int, float, bool))}},
+                                 solver={"method": kind.solver, **_plain(kind.options)},
                                  mesh=kind.mesh_record())})
 
 
@@ -297,7 +301,7 @@ def _finish(scene, kind, out, history, records, outputs, fig_time) -> dict:
     summary = {
         "schema": "growthref.scene/1",
         "provenance": provenance(scene=scene.name, quick=scene.quick,
-                                 solver={"method": kind.solver, **kind.options},
+                                 solver={"method": kind.solver, **_plain(kind.options)},
                                  mesh=kind.mesh_record(), readings=readings),
         "scene": scene.as_dict(),
         "headline": headline,
