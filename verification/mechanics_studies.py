@@ -242,7 +242,34 @@ def run_order_study(name: str, geometry: str, order: int, fluid: str, quick: boo
                                      f"the domain (switch on element faces)"
                                      if fluid == "upper" else "")),
         provenance=provenance(geometry=geometry, order=order, fluid=fluid,
-                              formulation=formulation, kappa_f=KAPPA_F_MMS, levels=list(ns)))
+                              formulation=formulation, kappa_f=KAPPA_F_MMS, levels=list(ns),
+                              material=_material(model), solver=SOLVER_SETTINGS))
+
+
+SOLVER_SETTINGS = {"newton": "MechanicsSolver.solve", "n_steps": 1, "max_cuts": 4,
+                   "line_search": True, "rtol": 1e-10, "eq_rtol": 1e-10, "max_iter": 30,
+                   "linear_solve": "SuperLU (reference.fem.linsolve, COLAMD)"}
+"""What every order study's solve uses (``solve_mms``' defaults), for the records."""
+
+
+def _material(model) -> dict:
+    """The collagen law and coupling of a study's model (the default: WLC, Table
+    ``parameters``), for the records."""
+    from dataclasses import asdict, is_dataclass
+
+    from reference.parameters import TENDON
+
+    if model is None:
+        return {"collagen": "WLC eight-chain, Table parameters", "parameters": asdict(TENDON)}
+    out = {"model": type(model).__name__}
+    for key in ("fluid", "kappa_f", "cavitation"):
+        if hasattr(model, key):
+            out[key] = getattr(model, key)
+    law = getattr(model, "collagen", None)
+    if law is not None and is_dataclass(law):
+        out["collagen"] = {k: (v if isinstance(v, (int, float, str, bool)) else repr(v))
+                           for k, v in asdict(law).items()}
+    return out
 
 
 # Q2 with F-bar: the projection of J onto span{1, X - X_e} perturbs the stress by

@@ -258,6 +258,12 @@ def peclet_range(problem: so.SoluteProblem) -> tuple[float, float]:
     return float(Pe.min()), float(Pe.max())
 
 
+def _solver_settings(prob) -> dict:
+    """The solute problem's Newton settings, for the records."""
+    return {k: getattr(prob, k) for k in ("newton_rtol", "newton_atol", "newton_max_iter")
+            if hasattr(prob, k)}
+
+
 def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
                   tau: str = "tezduyar", form: str = "standard", problem_cls=so.SoluteProblem,
                   case: Case | None = None, expected=None, tolerance=None, caps=None,
@@ -308,7 +314,11 @@ def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
     result = StudyResult(study=name, equation="stabilizedmassbal", levels=out,
                          expected_order=expected, tolerance=tolerance,
                          finest_cap=caps, refine="h", notes=notes,
-                         provenance=provenance(study=name))
+                         provenance=provenance(study=name, geometry=geometry, order=order,
+                                               regime=regime, levels=list(levels), tau=tau,
+                                               form=form, source=case.source,
+                                               neumann=list(case.neumann),
+                                               D=repr(case.D), solver=_solver_settings(prob)))
     if not ok_side:
         result.passed = False
     return result
@@ -381,7 +391,10 @@ def temporal_study(name: str, scheme: str, steps, *, order: int = 2, n_elements:
                        finest_cap=caps, refine="dt",
                        notes=f"{geometry}, P{order}, {n_elements} elements per direction, exact"
                              f" solution in the space; scheme={scheme}, tau={tau}",
-                       provenance=provenance(study=name))
+                       provenance=provenance(study=name, geometry=geometry, order=order,
+                                             n_elements=n_elements, scheme=scheme,
+                                             steps=list(steps), t_end=t_end, tau=tau,
+                                             solver=_solver_settings(prob)))
 
 
 # --------------------------------------------------------------------------- audit item 10
