@@ -17,6 +17,8 @@
                   [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH|-] [--plot PATH]
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
                                         a study's manufactured problem, for other codes
+    growthref mutants --list | [--quick] [--only NAME ...] [--json PATH]
+                                        the mutation catalogue and its kill score
 
 Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
 2 usage or bad input (unknown name, bad option, an output path that cannot be written,
@@ -294,7 +296,8 @@ def _cmd_crosscheck(args: argparse.Namespace) -> int:
     from verification.fipy_crosscheck import main as crosscheck_main
 
     with _record_streams(args.json):
-        return crosscheck_main(json_path=args.json, plot_path=args.plot, quick=args.quick)
+        return crosscheck_main(json_path=args.json, plot_path=args.plot, quick=args.quick,
+                               progress=not args.quiet)
 
 
 def _cmd_run(args: argparse.Namespace) -> int:
@@ -495,6 +498,42 @@ def _cmd_mms(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_mutants(args: argparse.Namespace) -> int:
+    """The mutation catalogue (``verification.mutants``): each mutant's mapped tests (and,
+    without ``--quick``, the quick forms of its studies) in fresh processes; exit 0 when
+    every non-equivalent mutant is killed, 1 when one survives."""
+    from verification.mutants import by_name
+    from verification.mutants.runner import format_row, listing, run_catalogue
+
+    if args.list:
+        print("\n".join(listing()))
+        return EXIT_OK
+    unknown = [n for n in args.only or [] if n not in by_name()]
+    if unknown:
+        raise UsageError(f"unknown mutants {unknown}; `growthref mutants --list` lists them")
+    check_output_file(args.json, "--json")
+    out = run_catalogue(args.only, quick=args.quick, progress=lambda line: print(
+        line, file=sys.stderr, flush=True))
+    sc = out["score"]
+    print(f"killed {sc['killed']} / {sc['non_equivalent']} non-equivalent mutants "
+          f"({sc['equivalent']} equivalent listed) in {out['wall_s']:.0f} s"
+          + (f"; survived: {', '.join(sc['survived'])}" if sc["survived"] else "")
+          + (f"; errors: {', '.join(sc['errors'])}" if sc["errors"] else ""))
+    for rec in out["mutants"]:
+        print(format_row(rec))
+    if args.json:
+        import json
+
+        from reference.atomic import atomic_path
+
+        with atomic_path(args.json) as tmp, open(tmp, "w") as fh:
+            json.dump(out, fh, indent=1)
+        _wrote(args.json)
+    if sc["errors"]:
+        return EXIT_RUNTIME
+    return EXIT_OK if not sc["survived"] else EXIT_FAILED
+
+
 # ----------------------------------------------------------------- entry point
 
 
@@ -580,6 +619,13 @@ def _parser() -> argparse.ArgumentParser:
                         "module) or c (a header and a source); default json")
     p.add_argument("--out", metavar="DIR", help="the output directory")
     p.set_defaults(func=_cmd_mms)
+
+    p = sub.add_parser("mutants", help="the mutation catalogue and its kill score")
+    p.add_argument("--list", action="store_true", help="list the mutants")
+    p.add_argument("--quick", action="store_true", help="the mapped tests only, no studies")
+    p.add_argument("--only", nargs="+", metavar="NAME", help="run these mutants")
+    p.add_argument("--json", metavar="PATH", help="write the record to PATH")
+    p.set_defaults(func=_cmd_mutants)
     return parser
 
 

@@ -108,6 +108,7 @@ from __future__ import annotations
 
 import csv
 import os
+import sys
 import time
 from dataclasses import asdict, dataclass, field, replace
 
@@ -554,7 +555,7 @@ def _parameters(col: co.Column, results: dict, n_t: int) -> dict:
 
 def run_confined(json_path: str | None = None, csv_path: str | None = None,
                  plot_path: str | None = None, quick: bool = False,
-                 out_dir: str | None = None) -> int:
+                 out_dir: str | None = None, progress: bool = False) -> int:
     """The ``confined-compression`` scene: creep and relaxation against the series; without
     ``quick`` also the four quick refinement studies. ``out_dir``: DIR/summary.json,
     DIR/history.csv, DIR/confined_compression.png (explicit paths take precedence).
@@ -569,12 +570,20 @@ def run_confined(json_path: str | None = None, csv_path: str | None = None,
     cfg = SCENE["quick" if quick else "full"]
     col = co.Column(n_z=cfg["n_z"])
     t_wall = time.perf_counter()
-    results = {test: scene_test(col, test, cfg["n_t"]) for test in ("creep", "relaxation")}
-    studies = {}
+    jobs = [("creep", lambda: scene_test(col, "creep", cfg["n_t"])),
+            ("relaxation", lambda: scene_test(col, "relaxation", cfg["n_t"]))]
     if not quick:
         for test in ("creep", "relaxation"):
-            studies[f"{test}_space"] = space_study(test)
-            studies[f"{test}_time"] = time_study(test)
+            jobs += [(f"{test}_space", lambda test=test: space_study(test)),
+                     (f"{test}_time", lambda test=test: time_study(test))]
+    done = {}
+    from tqdm import tqdm
+
+    for name, job in tqdm(jobs, desc="confined-compression", unit="run", file=sys.stderr,
+                          disable=not progress, leave=False):
+        done[name] = job()
+    results = {t: done[t] for t in ("creep", "relaxation")}
+    studies = {k: v for k, v in done.items() if k not in results}
     checks = {f"{t}: {k}": v for t, r in results.items() for k, v in r["checks"].items()}
     checks.update({f"{name}: {k}": v for name, st in studies.items()
                    for k, v in st.passed.items()})

@@ -237,13 +237,21 @@ def fluid_records(quick: bool) -> list[dict]:
 
 
 def main(json_path: str | None = "fipy_crosscheck.json",
-         plot_path: str | None = "fipy_crosscheck.png", quick: bool = True) -> int:
+         plot_path: str | None = "fipy_crosscheck.png", quick: bool = True,
+         progress: bool = False) -> int:
     """Run the cases, print the table, write JSON / PNG (skipped when a path is None);
     0 when every record passes."""
+    import sys
+
+    from tqdm import tqdm
+
     records = []
-    for case in ("steady-layer-source", "transient-mm"):
-        records += run_case(case, quick)
-    records += fluid_records(quick)
+    jobs = [("steady-layer-source", lambda: run_case("steady-layer-source", quick)),
+            ("transient-mm", lambda: run_case("transient-mm", quick)),
+            ("fluid", lambda: fluid_records(quick))]
+    for _name, job in tqdm(jobs, desc="crosscheck fipy", unit="case", file=sys.stderr,
+                           disable=not progress, leave=False):
+        records += job()
     print(f"{'case':>26} {'scheme':>12} {'cells':>6} {'agreement':>10} {'tolerance':>10} "
           f"{'our p':>6} {'FiPy p':>6} passed")
     for r in records:
