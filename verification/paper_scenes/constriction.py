@@ -292,7 +292,19 @@ class ConstrictionKind:
                     ax.plot(t, 1e3 * np.asarray(history[key]), label=lab)
                 ax.set_xlabel("t (s)")
                 ax.set_ylabel("top-face u_z (mm, relative to the mid-plane)")
-                ax.legend()
+                ax.legend(loc="center left")
+                # the relaxation after the ramp is 1e-4 of the rise: its own axes (nm)
+                ramp = self.scene.value("load", "ramp_time")
+                hold = t >= ramp - 1e-12
+                if np.count_nonzero(hold) > 1:
+                    ins = ax.inset_axes([0.42, 0.12, 0.53, 0.45])
+                    for key in ("top_uz_centre", "top_uz_rim", "top_uz_mean"):
+                        uz = np.asarray(history[key])[hold]
+                        ins.plot(t[hold], 1e9 * (uz - uz[0]))
+                    ins.set_xlabel("t (s)", fontsize=7)
+                    ins.set_ylabel(f"u_z - u_z({ramp:g} s) (nm)", fontsize=7)
+                    ins.tick_params(labelsize=6)
+                    ins.set_title("after the ramp", fontsize=7)
             elif label in ("eg2flux", "lowerbound", "eg2conc") and t_fig in fields_at:
                 pts, cells, point, cell = fields_at[t_fig]
                 quads = cells[0][1]
