@@ -18,3 +18,13 @@ def _raise_on_floating_point_errors():
     old = np.seterr(all="raise", under="ignore")
     yield
     np.seterr(**old)
+
+
+# ----------------------------------------------------------------- mutation testing
+def pytest_configure(config):
+    """GROWTHREF_MUTANT=NAME applies one mutant of ``verification.mutants`` to this session,
+    before any test module is imported (unset: nothing happens)."""
+    if os.environ.get("GROWTHREF_MUTANT"):
+        from verification.mutants import apply_requested
+
+        apply_requested(config)
