@@ -69,24 +69,44 @@ def _env(name: str | None) -> dict[str, str]:
     return env
 
 
+def _first_failure_message(junit: str) -> str:
+    """The message of the first failing or erroring test case of a junit XML file."""
+    import xml.etree.ElementTree as ET
+
+    try:
+        tree = ET.parse(junit)
+    except (OSError, ET.ParseError):
+        return ""
+    for case in tree.iter("testcase"):
+        for tag in ("failure", "error"):
+            node = case.find(tag)
+            if node is not None:
+                msg = node.get("message") or (node.text or "").strip().splitlines()[-1:][0]
+                return " ".join(msg.split())[:400]
+    return ""
+
+
 def run_tests(mutant: str | None, files: Iterable[str], *, root: Path | None = None,
               timeout: float = TEST_TIMEOUT) -> dict:
     """The mapped test files under ``mutant`` (None: the unmutated control).
 
-    Returns {"killed": bool | None, "killed_by": str | None, "returncode", "wall_s",
-    "outcome": "killed" | "survived" | "error" | "timeout"}.
+    Returns {"killed": bool | None, "killed_by": str | None, "reason", "returncode",
+    "wall_s", "outcome": "killed" | "survived" | "error" | "timeout"}.
     """
     root = root or repository_root()
-    cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE",
-           *files]
     t0 = time.perf_counter()
-    try:
-        out = subprocess.run(cmd, cwd=root, env=_env(mutant), capture_output=True, text=True,
-                             timeout=timeout)
-    except subprocess.TimeoutExpired:
-        return {"killed": True, "killed_by": f"timeout after {timeout:.0f} s",
-                "returncode": None, "wall_s": time.perf_counter() - t0,
-                "outcome": "timeout"}
+    with tempfile.TemporaryDirectory(prefix="growthref-mutant-") as tmp:
+        junit = os.path.join(tmp, "junit.xml")
+        cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider", "-rfE",
+               f"--junitxml={junit}", *files]
+        try:
+            out = subprocess.run(cmd, cwd=root, env=_env(mutant), capture_output=True,
+                                 text=True, timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return {"killed": True, "killed_by": f"timeout after {timeout:.0f} s",
+                    "reason": "timeout", "returncode": None,
+                    "wall_s": time.perf_counter() - t0, "outcome": "timeout"}
+        reason = _first_failure_message(junit)
     wall = time.perf_counter() - t0
     first = _FIRST_FAILURE.search(out.stdout)
     rec = {"returncode": out.returncode, "wall_s": wall}
@@ -95,7 +115,7 @@ def run_tests(mutant: str | None, files: Iterable[str], *, root: Path | None = N
     if out.returncode in (1, 2) and first:
         where = first.group(2) + (" (collection)" if "::" not in first.group(2) else "")
         return {**rec, "killed": True, "killed_by": where, "outcome": "killed",
-                "reason": (first.group(3) or "")[:300]}
+                "reason": reason or (first.group(3) or "")[:400]}
     tail = (out.stdout + out.stderr).strip().splitlines()[-5:]
     return {**rec, "killed": None, "killed_by": None, "outcome": "error",
             "error": " | ".join(tail)}
