@@ -47,7 +47,8 @@ X3 = sp.symbols("x y z", real=True)
 XA = sp.symbols("R Z", positive=True)
 
 
-def _exact_fields(geometry: str, growth: bool = True, interface: str = "aligned"):
+def _exact_fields(geometry: str, growth: bool = True, interface: str = "aligned",
+                  amplitude=1, mismatch=sp.Rational(3, 100)):
     """Concentrations (sympy): collagen growth rho0_c/rho0_c_ini = 1 + 0.15 z^2 x, and a
     fluid growth J^gf = J(u_exact) (1 - 0.03 s(X)), so that J^* = J/J^gf = 1/(1 - 0.03 s)
     > 1 (cavitated, fluid stress 0) where s > 0 and < 1 (compressed) where s < 0, about
@@ -61,26 +62,28 @@ def _exact_fields(geometry: str, growth: bool = True, interface: str = "aligned"
         x, z = XA
         X = XA
     from mms.mechanics import deformation_gradient
-    J = deformation_gradient(exact_displacement(geometry), X, geometry).det()
+    J = deformation_gradient(exact_displacement(geometry, amplitude), X, geometry).det()
     if interface not in ("aligned", "cut"):
         raise ValueError(f"interface must be 'aligned' or 'cut', got {interface!r}")
     s = sp.cos(sp.pi * z) + (sp.Rational(3, 10) * (x - 1) if interface == "cut" else 0)
     rc = RHO_INI * (1 + sp.Rational(3, 20) * z**2 * x) if growth else sp.Float(RHO_INI)
-    rf = RHO_INI * J * (1 - sp.Rational(3, 100) * s)
+    rf = RHO_INI * J * (1 - mismatch * s)
     return {"rho0_c": rc, "rho0_c_ini": sp.Float(RHO_INI), "rho0_f": rf,
             "rho0_f_sat": sp.Float(RHO_INI)}
 
 
-def exact_displacement(geometry: str):
-    """The manufactured displacement (m): smooth, non-polynomial, |GRAD u| ~ 5 %."""
+def exact_displacement(geometry: str, amplitude=1):
+    """The manufactured displacement (m): smooth, non-polynomial, |GRAD u| ~ 5 % times
+    ``amplitude`` (a sympy Rational or int)."""
+    a = sp.sympify(amplitude)
     if geometry == "3d":
         x, y, z = X3
-        return [sp.Rational(1, 25) * (sp.sin(sp.pi * y) * z + x**2 / 2),
-                sp.Rational(1, 30) * sp.cos(sp.pi * x) * sp.sin(sp.pi * z),
-                sp.Rational(1, 40) * sp.sin(sp.pi * (x + y)) * z]
+        return [a * sp.Rational(1, 25) * (sp.sin(sp.pi * y) * z + x**2 / 2),
+                a * sp.Rational(1, 30) * sp.cos(sp.pi * x) * sp.sin(sp.pi * z),
+                a * sp.Rational(1, 40) * sp.sin(sp.pi * (x + y)) * z]
     R, Z = XA
-    return [sp.Rational(1, 25) * (sp.sin(sp.pi * Z) * R + R**2 / 3),
-            sp.Rational(1, 30) * sp.cos(sp.pi * R) * Z]
+    return [a * sp.Rational(1, 25) * (sp.sin(sp.pi * Z) * R + R**2 / 3),
+            a * sp.Rational(1, 30) * sp.cos(sp.pi * R) * Z]
 
 
 def _axes_sym(geometry: str) -> sp.Matrix:
@@ -108,13 +111,24 @@ def symbolic_law(fluid: str, kappa_f: float = KAPPA_F_MMS):
 
 @functools.lru_cache(maxsize=16)
 def manufactured(geometry: str, fluid: str, *, growth: bool = True, hoop_sign: int = 1,
-                 interface: str = "aligned"):
+                 interface: str = "aligned", amplitude=1, kappa_f: float = KAPPA_F_MMS):
     """The manufactured problem (cached: building the compiled law takes seconds)."""
     X = X3 if geometry == "3d" else XA
-    return manufactured_mechanics(exact_displacement(geometry), X, geometry=geometry,
-                                  first_piola=symbolic_law(fluid),
-                                  fields=_exact_fields(geometry, growth, interface),
+    return manufactured_mechanics(exact_displacement(geometry, amplitude), X,
+                                  geometry=geometry, first_piola=symbolic_law(fluid, kappa_f),
+                                  fields=_exact_fields(geometry, growth, interface, amplitude,
+                                                       _mismatch(kappa_f)),
                                   axes=_axes_sym(geometry), hoop_sign=hoop_sign)
+
+
+def _mismatch(kappa_f: float):
+    """The fluid growth mismatch 1 - J^*^-1 of ``_exact_fields``: 3 % at KAPPA_F_MMS, scaled
+    by KAPPA_F_MMS / kappa_f above it so that the fluid stress kappa_f (J^* - 1) stays of
+    the network's size (a 3 % compression at the paper's 1e9 Pa would be a 3e7 Pa stress,
+    and the problem a test of that stress alone)."""
+    if kappa_f <= KAPPA_F_MMS:
+        return sp.Rational(3, 100)
+    return sp.Rational(3, 100) * sp.nsimplify(KAPPA_F_MMS / kappa_f)
 
 
 def mms_mesh(geometry: str, n: int):
@@ -131,11 +145,16 @@ def _numeric_field(expr, X):
 def solve_mms(geometry: str, order: int, fluid: str, n: int, *, formulation: str = "fbar",
               model: TissueModel | None = None, case=None, assembler_class=None,
               boundary: str = "all", n_steps: int = 1, line_search: bool = True,
-              max_cuts: int = 4):
+              max_cuts: int = 4, initial: str = "rest"):
     """Solve the manufactured problem on an n-element-per-side mesh; return errors and info.
 
     ``boundary="all"``: exact u on the whole boundary; ``"bottom"``: exact u on the face
-    z = min only, the exact traction P N on every other face (dead load)."""
+    z = min only, the exact traction P N on every other face (dead load).
+    ``initial``: Newton's first iterate, ``"rest"`` (u = 0, load stepped from 0) or
+    ``"interpolant"`` (the nodal interpolant of the exact u, one step at full load). The
+    discrete solution is the same; the second is for problems whose intermediate loads
+    have no solution (the fields are those of the final state: at the paper's kappa_f a
+    partial displacement with the final fluid content is a stress of order kappa_f)."""
     case = case or manufactured(geometry, fluid)
     mesh = mms_mesh(geometry, n)
     X = X3 if geometry == "3d" else XA
@@ -172,7 +191,12 @@ def solve_mms(geometry: str, order: int, fluid: str, n: int, *, formulation: str
     solver = MechanicsSolver(problem)
     if assembler_class is not None:                  # negative controls swap the kernel
         solver.asm.__class__ = assembler_class
-    sol = solver.solve(n_steps=n_steps, max_cuts=max_cuts, line_search=line_search)
+    if initial not in ("rest", "interpolant"):
+        raise ValueError(f"initial must be 'rest' or 'interpolant', got {initial!r}")
+    u0 = None
+    if initial == "interpolant":
+        u0 = case.displacement(solver.basis.doflocs).T.ravel()
+    sol = solver.solve(n_steps=n_steps, max_cuts=max_cuts, line_search=line_search, u0=u0)
     wall = time.perf_counter() - t0
     return displacement_errors(mesh, geometry, order, sol.u, case), solver, sol, wall
 
@@ -193,7 +217,7 @@ def displacement_errors(mesh, geometry: str, order: int, u: np.ndarray, case) ->
 
 LEVELS = {  # (geometry, order): quick levels, full levels (elements per side)
     ("3d", 1): ([2, 4, 8], [4, 8, 16]),
-    ("3d", 2): ([2, 4], [2, 4, 6, 8]),   # quick: one pair (the suite's time budget)
+    ("3d", 2): ([2, 4, 6], [2, 4, 6, 8]),
     ("axisymmetric", 1): ([4, 8, 16], [4, 8, 16, 32, 64]),
     ("axisymmetric", 2): ([4, 8, 16], [4, 8, 16, 32, 64]),
 }
@@ -334,6 +358,38 @@ def run_cut(quick: bool = True) -> StudyResult:
                                  "elements; expected orders are the kink-limited ones")
 
 
+# Finite strain: the same manufactured problem with the displacement doubled, max |GRAD u|
+# = 0.377 on the domain (stretches of the network up to ~1.4, r/L up to ~0.9 in Newton's
+# iterates), so that the WLC law's nonlinearity and the growth and fluid terms enter at
+# large strain and not only linearised about the reference state. The a priori orders are
+# those of the smooth case (a conforming Q_k approximation of an isolated, stable solution
+# of a smooth nonlinear elliptic system: Ciarlet, Mathematical Elasticity I, sec. 6.10;
+# quasi-optimal in H1, Aubin-Nitsche duality for L2), with the same tolerance and caps.
+FINITE_AMPLITUDE = 2
+FINITE_LEVELS = ([4, 8, 16], [4, 8, 16, 32, 64])
+
+
+def _register_finite(order: int):
+    name = f"mech-axi-q{order}-upper-finite"
+    form = FORMULATION[order]
+
+    @register_study(name, "linearmombalance",
+                    f"MMS orders at finite strain (max |GRAD u| 0.38), axisymmetric Q{order}, "
+                    f"upper-bound fluid, {form}")
+    def run(quick: bool = True) -> StudyResult:
+        case = manufactured("axisymmetric", "upper", amplitude=FINITE_AMPLITUDE)
+        return run_order_study(name, "axisymmetric", order, "upper", quick, case=case,
+                               formulation=form, levels=FINITE_LEVELS[0 if quick else 1],
+                               notes=f"axisymmetric Q{order} upper bound, {form}, u doubled "
+                                     f"(max |GRAD u| 0.38), kappa_f = {KAPPA_F_MMS:g} Pa, "
+                                     f"growth and cavitation as in the small-strain studies")
+    return run
+
+
+for _k in (1, 2):
+    _register_finite(_k)
+
+
 # ------------------------------------------------------------------------- locking
 
 def isochoric_displacement():
@@ -388,6 +444,7 @@ def locking_table(n: int = 4, order: int = 1, ratios=LOCKING_RATIOS,
             row[f"{form}_H1"], row[f"{form}_L2"] = err["H1"], err["L2"]
             row[f"{form}_newton"] = sum(r.iterations for r in sol.newton)
             row[f"{form}_wall"] = wall
+            row[f"{form}_errors"], row[f"{form}_dofs"] = err, solver.n_dofs
         rows.append(row)
     return rows
 
@@ -408,21 +465,30 @@ def format_locking_table(rows) -> str:
                 "plain vs F-bar error against kappa_f/kappa^c up to 1e9 (3D Q1, isochoric MMS)")
 def run_locking(quick: bool = True) -> StudyResult:
     """A StudyResult whose 'levels' are F-bar orders on the stiffest ratio (1e9)."""
-    print(format_locking_table(locking_table(n=3 if quick else 4)))
+    n_table = 3 if quick else 4
+    table = locking_table(n=n_table)
+    print(format_locking_table(table))
     ratio = 1e9
     from reference.collagen import WormLikeChainNetwork
     kc = WormLikeChainNetwork().bulk_modulus_voigt
     model = TissueModel(WLCCollagen(), fluid="upper", kappa_f=ratio * kc, cavitation=False)
     case = locking_case()
-    # full form n = 2, 3, 4 (three levels for the fit over the finest three): n = 8 did not
+    # three levels in both forms (the order fitted over the finest three): n = 8 did not
     # finish within 25 min on this machine, Newton needing hundreds of full steps at
-    # kappa_f/kappa^c = 1e9 (register R72)
-    ns = [2, 4] if quick else [2, 3, 4]
+    # kappa_f/kappa^c = 1e9 (register R72). The table's F-bar solve at 1e9 on its mesh is
+    # the same solve as that level's, and is reused.
+    ns = [2, 3, 4] if quick else [2, 3, 4, 5]
+    stiffest = next(r for r in table if r["ratio"] == ratio)
     lv = []
     for n in ns:
-        err, solver, sol, wall = solve_mms("3d", 1, "upper", n, model=model, case=case,
-                                           **LOCKING_SOLVE)
-        lv.append(Level(h=1.0 / n, dt=None, dofs=solver.n_dofs, errors=err, wall_s=wall))
+        if n == n_table:
+            err, dofs, wall = stiffest["fbar_errors"], stiffest["fbar_dofs"], \
+                stiffest["fbar_wall"]
+        else:
+            err, solver, sol, wall = solve_mms("3d", 1, "upper", n, model=model, case=case,
+                                               **LOCKING_SOLVE)
+            dofs = solver.n_dofs
+        lv.append(Level(h=1.0 / n, dt=None, dofs=dofs, errors=err, wall_s=wall))
     return StudyResult(study="mech-locking", equation="linearmombalance", levels=lv,
                        expected_order={"L2": 2.0, "H1": 1.0},
                        tolerance={"L2": ORDER_TOL, "H1": ORDER_TOL},

@@ -18,7 +18,8 @@ from .standins import CavitatingFluid, NeoHookeanGrowth
 
 ORDER_STUDIES = [f"mech-{g}-q{k}-{f}" for g in ("3d", "axi") for k in (1, 2)
                  for f in ("upper", "lower")] + ["mech-axi-q2-upper-cut"] + [
-    f"mech-{g}-q2-{f}-fbar" for g in ("3d", "axi") for f in ("upper", "lower")]
+    f"mech-{g}-q2-{f}-fbar" for g in ("3d", "axi") for f in ("upper", "lower")] + [
+    f"mech-axi-q{k}-upper-finite" for k in (1, 2)]
 
 
 @pytest.mark.parametrize("name", ORDER_STUDIES)
@@ -61,6 +62,35 @@ def test_order_negative_control_dropped_growth():
     r = ms.run_order_study("control", "3d", 1, "lower", True,
                            model=TissueModel(NoGrowth(), fluid="lower"))
     assert not r.passed, r.table()
+
+
+class LinearisedWLC(WLCCollagen):
+    """The WLC law linearised about F = I (its stress and tangent at I, growth kept): right
+    to first order in the strain, wrong at finite strain (control)."""
+
+    def _at_identity(self, F, **q):
+        eye = np.broadcast_to(np.eye(3), F.shape).copy()
+        return (super().first_piola(eye, **q), super().tangent(eye, **q))
+
+    def first_piola(self, F, *, rho0_c, rho0_c_ini, axes):
+        P0, A = self._at_identity(F, rho0_c=rho0_c, rho0_c_ini=rho0_c_ini, axes=axes)
+        return P0 + np.einsum("...iJkL,...kL->...iJ", A, F - np.eye(3))
+
+    def tangent(self, F, *, rho0_c, rho0_c_ini, axes):
+        return self._at_identity(F, rho0_c=rho0_c, rho0_c_ini=rho0_c_ini, axes=axes)[1]
+
+
+def test_finite_strain_study_rejects_a_law_right_only_to_first_order():
+    """The finite-strain quick study (max |GRAD u| 0.38) fails with the WLC law linearised
+    about the reference state: its error then does not decay with h (a consistency error of
+    second order in the strain)."""
+    case = ms.manufactured("axisymmetric", "upper", amplitude=ms.FINITE_AMPLITUDE)
+    r = ms.run_order_study("control", "axisymmetric", 2, "upper", True, case=case,
+                           formulation="plain", levels=ms.FINITE_LEVELS[0],
+                           model=TissueModel(LinearisedWLC(), fluid="upper",
+                                             kappa_f=ms.KAPPA_F_MMS))
+    assert not r.passed, r.table()
+    assert r.observed_order["L2"] < 1.5, r.table()    # no convergence, not a marginal miss
 
 
 def test_lower_bound_twin_matches_numpy():
