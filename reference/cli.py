@@ -17,7 +17,7 @@
                   [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH|-] [--plot PATH]
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
                                         a study's manufactured problem, for other codes
-    growthref mutants --list | [--quick] [--only NAME ...] [--json PATH]
+    growthref mutants --list | [--quick] [--only NAME ...] [--json PATH] [--quiet]
                                         the mutation catalogue and its kill score
 
 Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
@@ -207,6 +207,27 @@ class _LevelProgress:
         self.bar.close()
 
 
+class _ItemProgress:
+    """Each completed item of a long command (a mutant, ...) on standard error: a tqdm bar
+    (on a terminal) and the item's line, so a killed run shows how far it got."""
+
+    def __init__(self, desc: str, total: int, unit: str, quiet: bool):
+        from tqdm import tqdm
+
+        self.quiet = quiet
+        self.bar = tqdm(desc=desc, total=total, unit=unit, file=sys.stderr, leave=False,
+                        disable=True if quiet else None)
+
+    def __call__(self, line: str) -> None:
+        if self.quiet:
+            return
+        self.bar.write(line, file=sys.stderr)
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
 def _converge_all(args: argparse.Namespace, studies: dict) -> int:
     """Every study (or ``--only``), serially or on dask.distributed
     (``verification.distributed``)."""
@@ -261,8 +282,16 @@ def _cmd_converge(args: argparse.Namespace) -> int:
         _check_outputs(args)
     studies = load_studies()
     if args.list or not args.study:
+        from verification.study_times import format_time, load_times
+
+        times = load_times()
+        print(f"{'study':<40} {'equation':<28} {'quick':>7} {'full':>8}  description")
         for s in studies.values():
-            print(f"{s.name:<40} {s.equation:<28} {s.description}")
+            t = times.get(s.name, {})
+            print(f"{s.name:<40} {s.equation:<28} {format_time(t.get('quick_s')):>7} "
+                  f"{format_time(t.get('full_s')):>8}  {s.description}")
+        print("quick, full: wall time measured serially on a shared 2-core machine "
+              "(python -m verification.study_times); '?': not measured", file=sys.stderr)
         return EXIT_OK
     if args.study not in studies:
         raise UsageError(f"unknown study {args.study!r}; `growthref converge --list` lists them")
@@ -512,8 +541,11 @@ def _cmd_mutants(args: argparse.Namespace) -> int:
     if unknown:
         raise UsageError(f"unknown mutants {unknown}; `growthref mutants --list` lists them")
     check_output_file(args.json, "--json")
-    out = run_catalogue(args.only, quick=args.quick, progress=lambda line: print(
-        line, file=sys.stderr, flush=True))
+    progress = _ItemProgress("mutants", len(args.only or by_name()), "mutant", args.quiet)
+    try:
+        out = run_catalogue(args.only, quick=args.quick, progress=progress)
+    finally:
+        progress.close()
     sc = out["score"]
     print(f"killed {sc['killed']} / {sc['non_equivalent']} non-equivalent mutants "
           f"({sc['equivalent']} equivalent listed) in {out['wall_s']:.0f} s"
@@ -625,6 +657,7 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="the mapped tests only, no studies")
     p.add_argument("--only", nargs="+", metavar="NAME", help="run these mutants")
     p.add_argument("--json", metavar="PATH", help="write the record to PATH")
+    p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.set_defaults(func=_cmd_mutants)
     return parser
 

@@ -98,7 +98,7 @@ def test_cli_lists_the_catalogue(capsys):
     assert main(["mutants", "--only", "no-such-mutant"]) == 2
 
 
-def test_cli_runs_one_mutant_and_writes_json(tmp_path, monkeypatch):
+def test_cli_runs_one_mutant_and_writes_json(tmp_path, monkeypatch, capsys):
     # the real mutant (the subprocesses apply it by name) mapped to one test and one
     # cheap study, to keep this under a minute
     m = dataclasses.replace(mutants.by_name()[MUTANT], tests=(PINNING_TEST,),
@@ -115,6 +115,24 @@ def test_cli_runs_one_mutant_and_writes_json(tmp_path, monkeypatch):
         "killed_by": PINNING_TEST}
     assert mut["studies_seeing"] == ["collagen-time-bdf2"]
     assert rec["score"]["killed"] == 1 and rec["provenance"]["package"] == "growthref"
+    err = capsys.readouterr().err
+    assert f"[1/1] {MUTANT}" in err and "killed" in err      # the row as it completes
+
+
+@pytest.mark.parametrize("quiet", [False, True])
+def test_cli_mutants_progress_on_stderr_and_quiet(monkeypatch, capsys, quiet):
+    """Each mutant's row goes to standard error as it completes; --quiet: nothing there."""
+    def fake_catalogue(only, *, quick, progress):
+        rec = {"name": MUTANT, "layer": "time", "killed": True, "equivalent": False,
+               "killed_by": PINNING_TEST, "outcome": "killed", "wall_s": 0.0,
+               "studies_seeing": None, "studies": []}
+        progress(runner.format_row(rec, "[1/1] "))
+        return {"mutants": [rec], "score": runner.score([rec]), "wall_s": 0.0}
+    monkeypatch.setattr(runner, "run_catalogue", fake_catalogue)
+    assert main(["mutants", "--only", MUTANT] + (["--quiet"] if quiet else [])) == 0
+    out = capsys.readouterr()
+    assert (f"[1/1] {MUTANT}" in out.err) is not quiet
+    assert "killed 1 / 1" in out.out
 
 
 @pytest.mark.parametrize("layer", LAYERS)
