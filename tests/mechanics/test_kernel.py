@@ -6,8 +6,12 @@ rejects.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 from reference.mechanics.assembly import (
     MechanicsAssembler,
@@ -22,7 +26,10 @@ from reference.mechanics.kinematics import fbar
 
 from .standins import CavitatingFluid, NeoHookeanGrowth
 
-RNG = np.random.default_rng(20261213)
+def _rng(seed=20261213):
+    """A generator per test (a module-level one would make draws depend on test order)."""
+    return np.random.default_rng(seed)
+
 FIELDS = QuadratureFields(rho0_c=1.2, rho0_c_ini=1.0, rho0_f=1.1, rho0_f_sat=1.0, axes=None)
 
 
@@ -45,10 +52,11 @@ def _fd_tangent_error(F, w, model, fields, Pm, tangent_fn=element_stress_and_tan
     return err / float(np.abs(K).max())
 
 
-def _element_data(q=5, modes=3):
-    F = np.eye(3) + 0.15 * RNG.standard_normal((2, q, 3, 3))
-    w = RNG.uniform(0.5, 1.5, (2, q))
-    phi = np.concatenate([np.ones((2, q, 1)), RNG.standard_normal((2, q, modes - 1))], axis=-1)
+def _element_data(q=5, modes=3, seed=1):
+    rng = _rng(seed)
+    F = np.eye(3) + 0.15 * rng.standard_normal((2, q, 3, 3))
+    w = rng.uniform(0.5, 1.5, (2, q))
+    phi = np.concatenate([np.ones((2, q, 1)), rng.standard_normal((2, q, modes - 1))], axis=-1)
     return F, w, projection_operator(phi, w)
 
 
@@ -131,9 +139,43 @@ CASES = [(g, k, f, fl) for g in ("3d", "axisymmetric") for k in (1, 2)
 def test_assembled_tangent_matches_finite_differences(geometry, order, formulation, fluid):
     """WLC collagen with growth + paper fluid: K = dR/du at a random admissible state."""
     s = _solver(geometry, order, formulation, fluid, n=1 if (geometry, order) == ("3d", 2) else 2)
-    u = 0.01 * RNG.standard_normal(s.n_dofs)
+    u = 0.01 * _rng(2).standard_normal(s.n_dofs)
     # h = 1e-7 on u ~ 1e-2: truncation ~1e-14 relative, rounding ~1e-9 relative
     assert _assembled_fd_error(s, u) < 1e-6
+
+
+@settings(max_examples=10, deadline=None)
+@given(case=st.sampled_from(CASES), amplitude=st.floats(1e-3, 0.08),
+       seed=st.integers(0, 2**32 - 1))
+def test_tangent_is_the_directional_derivative_of_the_residual(case, amplitude, seed):
+    """K(u) v = (R(u + h v) - R(u - h v)) / 2h for random states u (up to 8 % of the mesh
+    size per dof) and directions v, every case of the element, formulation and fluid bound.
+    h = 1e-7 |u|-relative: truncation ~1e-14, rounding ~1e-9 of |K v|; 1e-6 allows both, a
+    wrong term is >= 1e-2 (the control below)."""
+    geometry, order, formulation, fluid = case
+    s = _kernel_solver(geometry, order, formulation, fluid)
+    rng = np.random.default_rng(seed)
+    u, v = amplitude * rng.standard_normal(s.n_dofs), rng.standard_normal(s.n_dofs)
+    try:
+        err = _directional_error(s, u, v)
+    except ValueError as exc:                 # a random state may lock or invert an element
+        assume("locking" not in str(exc) and "det" not in str(exc))
+        raise
+    assert err < 1e-6
+
+
+def _directional_error(s, u, v):
+    """max |K(u) v - central difference of R along v| / max |K(u) v|."""
+    h = 1e-7 / np.abs(v).max()
+    Kv = s.stiffness(u) @ v
+    fd = (s.internal_force(u + h * v) - s.internal_force(u - h * v)) / (2 * h)
+    return float(np.abs(Kv - fd).max() / np.abs(Kv).max())
+
+
+@functools.lru_cache(maxsize=len(CASES))
+def _kernel_solver(geometry, order, formulation, fluid):
+    return _solver(geometry, order, formulation, fluid,
+                   n=1 if (geometry, order) == ("3d", 2) else 2)
 
 
 def test_assembled_tangent_negative_control_flipped_hoop_in_B_only():
@@ -148,8 +190,10 @@ def test_assembled_tangent_negative_control_flipped_hoop_in_B_only():
             finally:
                 self.hoop_sign = 1.0
     s.asm.__class__ = WrongB
-    u = 0.01 * RNG.standard_normal(s.n_dofs)
+    u = 0.01 * _rng(3).standard_normal(s.n_dofs)
     assert _assembled_fd_error(s, u) > 1e-2
+    v = _rng(99).standard_normal(s.n_dofs)
+    assert _directional_error(s, u, v) > 1e-2      # the directional check sees it too
 
 
 def _fields_at(x):
@@ -176,7 +220,7 @@ def test_kernel_equals_scikit_fem_forms(geometry, order, fbar_):
     def fields_at(x):
         f = _fields_at(x)
         return QuadratureFields(f.rho0_c, f.rho0_c_ini, f.rho0_f, f.rho0_f_sat, axes)
-    u = 0.02 * RNG.standard_normal(s.n_dofs)
+    u = 0.02 * _rng(4).standard_normal(s.n_dofs)
     R_ref = reference_residual(mesh, geometry, order, model, fields_at, u, fbar=fbar_)
     R = s.internal_force(u)
     assert np.abs(R - R_ref).max() < 1e-12 * np.abs(R_ref).max()

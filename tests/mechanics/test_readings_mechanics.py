@@ -9,13 +9,12 @@ from reference.mechanics import QuadratureFields, TissueModel, WLCCollagen
 from reference.mechanics.kinematics import unit_cell_axes
 from reference.tensor import rotation
 
-RNG = np.random.default_rng(11)
 FIELDS = QuadratureFields(rho0_c=550.0, rho0_c_ini=500.0, rho0_f=500.0, rho0_f_sat=500.0)
 
 
 def test_R14_lower_bound_total_stress_is_collagen_plus_its_mean():
     """sigma = sigma^c + tr(sigma^c)/3 1, sigma^f = p^f 1, p^f = tr(sigma^c)/3 (R14)."""
-    F = np.eye(3) + 0.05 * RNG.standard_normal((6, 3, 3))
+    F = np.eye(3) + 0.05 * np.random.default_rng(11).standard_normal((6, 3, 3))
     d = TissueModel(WLCCollagen(), fluid="lower").partial_stresses(F, FIELDS)
     p_f = np.trace(d["sigma_c"], axis1=-2, axis2=-1) / 3
     assert np.allclose(d["sigma_f"], p_f[:, None, None] * np.eye(3), atol=1e-9)
@@ -53,7 +52,7 @@ def test_R14_sign_reading_doubles_the_bulk_modulus_the_other_sign_removes_it():
 
 
 def test_R14_lower_bound_does_not_see_kappa_f():
-    F = np.eye(3) + 0.05 * RNG.standard_normal((4, 3, 3))
+    F = np.eye(3) + 0.05 * np.random.default_rng(12).standard_normal((4, 3, 3))
     a = TissueModel(WLCCollagen(), fluid="lower", kappa_f=1e9).first_piola(F, FIELDS)
     b = TissueModel(WLCCollagen(), fluid="lower", kappa_f=1e3).first_piola(F, FIELDS)
     assert np.array_equal(a, b)

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
+from hypothesis import assume, given, settings
+from hypothesis import strategies as st
 
 import reference.mechanics.solver as msolver
 from reference.mechanics.assembly import MechanicsAssembler
@@ -20,16 +24,16 @@ from reference.mechanics.fbar import ElementTangent, element_stress_and_tangent
 from reference.parameters import TENDON
 from reference.tensor import rotation
 
-RNG = np.random.default_rng(7)
+from ..strategies import rotations
 
-
-def _distorted(mesh, amount=0.15):
+def _distorted(mesh, amount=0.15, seed=7):
     """Move interior vertices randomly by ``amount`` of the element size (a real patch)."""
     p = mesh.p.copy()
     lo, hi = p.min(axis=1, keepdims=True), p.max(axis=1, keepdims=True)
     interior = np.all((p > lo + 1e-12) & (p < hi - 1e-12), axis=0)
     h = float(np.min(hi - lo)) / round(mesh.t.shape[1] ** (1 / p.shape[0]))
-    p[:, interior] += amount * h * RNG.uniform(-1, 1, (p.shape[0], interior.sum()))
+    rng = np.random.default_rng(seed)
+    p[:, interior] += amount * h * rng.uniform(-1, 1, (p.shape[0], interior.sum()))
     return type(mesh)(p, mesh.t)
 
 
@@ -92,17 +96,27 @@ class NonObjective:
         return np.broadcast_to(A, F.shape[:-2] + (3, 3, 3, 3))
 
 
-def _objectivity_error(collagen, fluid, order=1, formulation="fbar"):
+def _objectivity_solver(collagen, fluid, order=1, formulation="fbar"):
     mesh = box_mesh(2, origin=(0.5, 0.5, 0.0))
     model = TissueModel(collagen, fluid=fluid, kappa_f=2e4)
-    s = MechanicsSolver(MechanicsProblem(
+    return MechanicsSolver(MechanicsProblem(
         mesh=mesh, geometry="3d", order=order, model=model,
         fields=dict(rho0_c=lambda x: 500 * (1 + 0.1 * x[2]), rho0_c_ini=500.0,
                     rho0_f=lambda x: 500 * (1 + 0.03 * x[0]), rho0_f_sat=500.0),
         formulation=formulation))
+
+
+@functools.lru_cache(maxsize=8)
+def _wlc_solver(fluid, order, formulation="fbar"):
+    return _objectivity_solver(WLCCollagen(), fluid, order, formulation)
+
+
+def _objectivity_error(collagen, fluid, order=1, formulation="fbar", *, solver=None,
+                       Q=None, amplitude=0.01, seed=0):
+    s = solver or _objectivity_solver(collagen, fluid, order, formulation)
     X = s.doflocs.T
-    u = 0.01 * RNG.standard_normal(X.shape)
-    Q = rotation(np.array([0.3, -0.5, 0.8]), 0.7)
+    u = amplitude * np.random.default_rng(seed).standard_normal(X.shape)
+    Q = rotation(np.array([0.3, -0.5, 0.8]), 0.7) if Q is None else Q
     u_rot = (X + u) @ Q.T - X          # x' = Q x at every node (exact for the interpolant)
     f = s.internal_force(u.ravel()).reshape(-1, 3)
     f_rot = s.internal_force(u_rot.ravel()).reshape(-1, 3)
@@ -116,8 +130,28 @@ def test_residual_is_objective_under_superposed_rotation(fluid, order):
     assert _objectivity_error(WLCCollagen(), fluid, order) < 1e-12   # rounding of O(1) sums
 
 
+@settings(max_examples=12, deadline=None)
+@given(Q=rotations(), amplitude=st.floats(1e-3, 0.08), seed=st.integers(0, 2**32 - 1),
+       case=st.sampled_from([("upper", 1, "fbar"), ("lower", 1, "fbar"), ("upper", 2, "plain"),
+                             ("upper", 2, "fbar")]))
+def test_residual_is_objective_for_any_rotation_and_state(Q, amplitude, seed, case):
+    """R(Q x) = Q R(x) for any rotation in SO(3) and random nodal displacements up to 8 % of
+    the mesh size per component (every sample seeded by hypothesis' draw): rounding of O(1)
+    sums, 1e-12 of max |R| (the control below fails by > 1e-2)."""
+    s = _wlc_solver(*case)
+    try:
+        err = _objectivity_error(None, None, solver=s, Q=Q, amplitude=amplitude, seed=seed)
+    except ValueError as exc:                  # a random state may invert or lock an element
+        assume("locking" not in str(exc) and "det" not in str(exc))
+        raise
+    assert err < 1e-12
+
+
 def test_objectivity_negative_control_linear_in_F():
     assert _objectivity_error(NonObjective(), "none") > 1e-2
+    s = _objectivity_solver(NonObjective(), "none")
+    assert _objectivity_error(None, None, solver=s, Q=rotation(np.array([1.0, 0, 0]), 2.5),
+                              amplitude=0.05, seed=3) > 1e-2
 
 
 # ----------------------------------------------------------------------- Newton
@@ -144,7 +178,10 @@ def _newton_rates(monkeypatch=None, drop_coupling=False):
         _, _, sol, _ = solve_mms("3d", 1, "lower", 3, case=manufactured("3d", "lower"))
         r = np.array(sol.newton[0].residual_norms)
     except (MechanicsSolveError, NewtonError) as exc:   # the inconsistent tangent may fail
-        r = np.array(getattr(exc, "history", []) or [1.0, 1.0, 1.0])
+        history = getattr(exc, "history", None)
+        if not history or len(history) < 3:   # no residual history: not the reason tested
+            raise
+        r = np.array(history)
     a = r[r > 1e-12 * r[0]]                     # above the rounding floor
     return np.log(a[2:] / a[1:-1]) / np.log(a[1:-1] / a[:-2]), r
 

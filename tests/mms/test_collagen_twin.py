@@ -21,6 +21,9 @@ from reference.collagen import WormLikeChainNetwork, collagen_first_piola
 from reference.parameters import TENDON
 from reference.tensor import rotation
 
+from ..strategies import chain_ratio, wide_deformations
+from ..strategies import rotations as wide_rotations
+
 FE = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"F{i}{j}", real=True))
 AX = sp.Matrix(3, 3, lambda i, j: sp.Symbol(f"N{i}{j}", real=True))
 SYMBOLS = list(FE) + list(AX)
@@ -65,6 +68,28 @@ def _args(F, Q):
 @pytest.mark.parametrize("coefficient", COEFFICIENTS)
 def test_twin_energy_and_stress_equal_the_numpy_law(coefficient, state):
     F, Q = state
+    law = LAW[coefficient]
+    assert _agree(W_TWIN[coefficient](*_args(F, Q)), law.energy(F, Q))
+    assert _agree(P_TWIN[coefficient](*_args(F, Q)), law.first_piola(F, Q))
+
+
+@st.composite
+def wide_states(draw):
+    """F from strong compression (r/L 0.3) to near locking (0.995) for the axes Q, any
+    rotations (``tests.strategies``): F is drawn in the cell frame and rotated into the
+    frame of the drawn axes, F_Q = Q^T F Q, so that r/L is the drawn one."""
+    Q = draw(wide_rotations())
+    F = draw(wide_deformations())
+    return Q.T @ F @ Q, Q
+
+
+@given(state=wide_states())
+@pytest.mark.parametrize("coefficient", COEFFICIENTS)
+def test_twin_equals_the_numpy_law_from_compression_to_locking(coefficient, state):
+    """As above over the wide range; near locking the terms grow like (1 - r/L)^-1 and both
+    sides lose digits alike, so the same 1e-9 of max(value, gamma) holds (measured)."""
+    F, Q = state
+    assert 0.3 - 1e-9 <= chain_ratio(F, Q) <= 0.995 + 1e-9
     law = LAW[coefficient]
     assert _agree(W_TWIN[coefficient](*_args(F, Q)), law.energy(F, Q))
     assert _agree(P_TWIN[coefficient](*_args(F, Q)), law.first_piola(F, Q))

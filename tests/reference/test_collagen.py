@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given
+from hypothesis import assume, find, given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 from scipy.optimize import brentq
@@ -27,6 +27,9 @@ from reference.collagen import (
 )
 from reference.parameters import TENDON
 from reference.tensor import rotation
+
+from ..strategies import chain_ratio, wide_deformations
+from ..strategies import rotations as wide_rotations
 
 NETWORK = WormLikeChainNetwork()
 PRINTED = WormLikeChainNetwork(reference_coefficient="printed")
@@ -336,6 +339,32 @@ def test_energy_and_stress_are_objective(F, Q):
     assert is_objective(NETWORK, F, Q)
 
 
+@given(F=wide_deformations(), Q=wide_rotations())
+def test_energy_and_stress_are_objective_from_compression_to_locking(F, Q):
+    """Any rotation, principal stretches with r/L from 0.3 (J ~ 0.04) to 0.995."""
+    assert 0.3 - 1e-9 <= chain_ratio(F) <= 0.995 + 1e-9
+    assert is_objective(NETWORK, F, Q)
+
+
+@given(F=wide_deformations())
+@pytest.mark.parametrize("net", [NETWORK, PRINTED], ids=["stress-free", "printed"])
+def test_derivatives_hold_from_compression_to_locking(net, F):
+    """Stress = dW/dF and tangent = dP/dF by central differences over the whole range of
+    the strategy. FD_RTOL = 1e-7 holds there: the truncation error measured 1.5e-8 of the
+    stress scale at r/L = 0.995 and 1e-10 at J = 0.3 (see the hard cases above); the
+    checks reject wrong laws (test_derivative_checks_reject_wrong_laws)."""
+    assert stress_matches_energy(net.energy, net.first_piola, F)
+    assert tangent_matches_stress(net.first_piola, net.tangent, F)
+
+
+def test_the_wide_strategy_reaches_both_ends():
+    """The strategy can produce strong compression and near locking (hypothesis.find
+    raises if it cannot), so the properties above are tried there."""
+    locked = find(wide_deformations(), lambda F: chain_ratio(F) > 0.99)
+    squashed = find(wide_deformations(), lambda F: np.linalg.det(F) < 0.1)
+    assert chain_ratio(locked) <= 0.995 + 1e-9 and np.linalg.det(squashed) > 0
+
+
 @given(F=near_locking(hi=0.9999), Q=rotations())
 def test_energy_and_stress_are_objective_near_locking(F, Q):
     assert is_objective(NETWORK, F, Q)
@@ -355,6 +384,12 @@ def is_symmetric(sigma) -> bool:
 @given(F=deformations(), Q=rotations())
 def test_cauchy_stress_is_symmetric(F, Q):
     assume(_admissible(F, Q))
+    assert is_symmetric(NETWORK.cauchy(F, Q))
+
+
+@given(F=wide_deformations(), Q=wide_rotations())
+def test_cauchy_stress_is_symmetric_from_compression_to_locking(F, Q):
+    assume(chain_ratio(F, Q) < 0.999)        # F is drawn for the basis axes, Q rotates them
     assert is_symmetric(NETWORK.cauchy(F, Q))
 
 

@@ -18,6 +18,9 @@ from reference import kinematics as kin
 from reference.parameters import GEOMETRY, SWELLING, TENDON
 from reference.tensor import det, inv, rotation, transpose
 
+from ..strategies import rotations as wide_rotations
+from ..strategies import wide_deformations
+
 KAPPA = TENDON.kappa_f
 small = arrays(float, (3, 3), elements=st.floats(-0.3, 0.3))
 rho_fluid = st.floats(360.0, 440.0)
@@ -153,6 +156,19 @@ def test_fluid_stress_is_objective_and_its_cauchy_stress_spherical(A, rho0_f, ax
     scale = KAPPA * 1e-12 + abs(h)
     assert np.max(np.abs(sigma - sigma.T)) < 1e-9 * scale
     assert np.max(np.abs(sigma - h * np.eye(3))) < 1e-9 * scale
+
+
+@given(F=wide_deformations(), Q=wide_rotations(), rho0_f=rho_fluid)
+def test_fluid_stress_is_objective_and_a_derivative_over_the_wide_range(F, Q, rho0_f):
+    """Any rotation times stretches from strong compression (J ~ 0.03) to the network's
+    locking stretch (J up to ~1.5; ``tests.strategies``): objectivity as above, and the
+    tangent against central differences with the same FD_TOL (the checks' controls are the
+    tests beside them)."""
+    assume(abs(J_star_of(F, rho0_f) - 1.0) > 1e-3)
+    assert objectivity_violation(lambda G: P_energy(G, rho0_f), F, Q) < 1.0
+    kw = {"rho0_f": rho0_f, "rho0_f_sat": RHO_SAT, "kappa_f": KAPPA}
+    assert tangent_violation(lambda G: fl.fluid_first_piola(G, **kw),
+                             lambda G: fl.fluid_tangent(G, **kw), F) < FD_TOL
 
 
 def test_objectivity_check_rejects_a_piola_without_transpose():
