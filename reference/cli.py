@@ -17,7 +17,8 @@
                   [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH|-] [--plot PATH]
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
                                         a study's manufactured problem, for other codes
-    growthref mutants --list | [--quick] [--only NAME ...] [--json PATH] [--quiet]
+    growthref mutants --list | [--quick | --studies-only] [--only NAME ...] [--json PATH]
+                  [--quiet]
                                         the mutation catalogue and its kill score
 
 Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
@@ -543,7 +544,11 @@ def _cmd_mutants(args: argparse.Namespace) -> int:
     check_output_file(args.json, "--json")
     progress = _ItemProgress("mutants", len(args.only or by_name()), "mutant", args.quiet)
     try:
-        out = run_catalogue(args.only, quick=args.quick, progress=progress)
+        if args.quick and args.studies_only:
+            raise UsageError("--quick (the mapped tests only) and --studies-only exclude "
+                             "each other")
+        out = run_catalogue(args.only, quick=args.quick, progress=progress,
+                            studies_only=args.studies_only)
     finally:
         progress.close()
     sc = out["score"]
@@ -658,6 +663,8 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--only", nargs="+", metavar="NAME", help="run these mutants")
     p.add_argument("--json", metavar="PATH", help="write the record to PATH")
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    p.add_argument("--studies-only", action="store_true",
+                   help="the quick forms of each mutant's studies alone (which studies see it)")
     p.set_defaults(func=_cmd_mutants)
     return parser
 

@@ -122,7 +122,7 @@ def test_cli_runs_one_mutant_and_writes_json(tmp_path, monkeypatch, capsys):
 @pytest.mark.parametrize("quiet", [False, True])
 def test_cli_mutants_progress_on_stderr_and_quiet(monkeypatch, capsys, quiet):
     """Each mutant's row goes to standard error as it completes; --quiet: nothing there."""
-    def fake_catalogue(only, *, quick, progress):
+    def fake_catalogue(only, *, quick, progress, studies_only=False):
         rec = {"name": MUTANT, "layer": "time", "killed": True, "equivalent": False,
                "killed_by": PINNING_TEST, "outcome": "killed", "wall_s": 0.0,
                "studies_seeing": None, "studies": []}
@@ -138,3 +138,18 @@ def test_cli_mutants_progress_on_stderr_and_quiet(monkeypatch, capsys, quiet):
 @pytest.mark.parametrize("layer", LAYERS)
 def test_every_layer_has_mutants(layer):
     assert sum(m.layer == layer for m in mutants.catalogue()) >= 4
+
+
+def test_studies_only_counts_a_mutant_killed_when_a_study_sees_it(monkeypatch):
+    """--studies-only: the mutant's studies alone; killed when one of them fails (here the
+    BDF2 coefficient mutant against the collagen BDF2 time study), and --quick excludes it."""
+    m = dataclasses.replace(mutants.by_name()[MUTANT], tests=(PINNING_TEST,),
+                            studies=("collagen-time-bdf2",))
+    monkeypatch.setattr(runner, "by_name", lambda: {MUTANT: m})
+    out = runner.run_catalogue([MUTANT], studies_only=True)
+    (rec,) = out["mutants"]
+    assert rec["killed"] is True and rec["killed_by"] == "study collagen-time-bdf2"
+    assert rec["studies_seeing"] == ["collagen-time-bdf2"] and "tests_wall_s" not in rec
+    with pytest.raises(ValueError, match="exclude"):
+        runner.run_catalogue([MUTANT], quick=True, studies_only=True)
+    assert main(["mutants", "--quick", "--studies-only", "--only", MUTANT]) == 2

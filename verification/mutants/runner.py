@@ -180,9 +180,21 @@ def _study_records(names: list[str]) -> dict:
 
 
 def mutant_record(m: Mutant, names: list[str], *, quick: bool, root: Path,
-                  test_timeout: float = TEST_TIMEOUT) -> dict:
-    """Tests and (unless ``quick``) studies of one mutant."""
+                  test_timeout: float = TEST_TIMEOUT, studies_only: bool = False) -> dict:
+    """Tests and (unless ``quick``) studies of one mutant. ``studies_only``: the studies
+    alone, and the mutant counts as killed when one of them sees it."""
     studies = resolve_studies(m.studies, names)
+    if studies_only:
+        st = run_studies(m.name, studies)
+        seeing = st["studies_seeing"]
+        return {"name": m.name, "layer": m.layer, "target": m.target, "change": m.change,
+                "equivalent": False, "killed": bool(seeing),
+                "killed_by": f"study {seeing[0]}" if seeing else None,
+                "outcome": ("killed" if seeing else "survived" if studies else "no studies")
+                           + " (studies)",
+                "tests": list(m.tests), "studies": studies, "studies_seeing": seeing,
+                "studies_blind": st["studies_blind"], "study_results": st["results"],
+                "studies_wall_s": st["wall_s"]}
     tests = run_tests(m.name, m.tests, root=root, timeout=test_timeout)
     rec = {"name": m.name, "layer": m.layer, "target": m.target, "change": m.change,
            "equivalent": False, "killed": tests["killed"], "killed_by": tests["killed_by"],
@@ -216,8 +228,11 @@ def score(records: list[dict]) -> dict:
 
 def run_catalogue(only: Iterable[str] | None = None, *, quick: bool = False,
                   progress: Callable[[str], None] | None = None,
-                  test_timeout: float = TEST_TIMEOUT) -> dict:
-    """Run the catalogue (or the mutants ``only``); the JSON record of ``--json``."""
+                  test_timeout: float = TEST_TIMEOUT, studies_only: bool = False) -> dict:
+    """Run the catalogue (or the mutants ``only``); the JSON record of ``--json``.
+    ``studies_only``: each mutant against the quick forms of its studies alone."""
+    if quick and studies_only:
+        raise ValueError("quick (tests only) and studies_only exclude each other")
     from verification.provenance import provenance, running_revision
 
     table = by_name()
@@ -232,14 +247,15 @@ def run_catalogue(only: Iterable[str] | None = None, *, quick: bool = False,
     records = []
     for i, name in enumerate(names, 1):
         rec = mutant_record(table[name], all_studies, quick=quick, root=root,
-                            test_timeout=test_timeout)
+                            test_timeout=test_timeout, studies_only=studies_only)
         records.append(rec)
         if progress:
             progress(format_row(rec, f"[{i}/{len(names)}] "))
     if not only:
         records += equivalent_records()
     return {"mutants": records, "score": score(records), "wall_s": time.perf_counter() - t0,
-            "provenance": provenance(command="mutants", quick=quick, only=list(only or []))}
+            "provenance": provenance(command="mutants", quick=quick, studies_only=studies_only,
+                                     only=list(only or []))}
 
 
 def format_row(rec: dict, prefix: str = "") -> str:
