@@ -148,9 +148,12 @@ def _study_reference(study: str) -> Reference:
     X, T = tuple(mp.coordinates), mp.time
     quantities, dependent = {}, False
     for name, q in mp.quantities.items():
-        comps = q.components
-        dependent |= any(T in c.free_symbols for c in comps)
-        f = sp.lambdify(X + (T,), comps, modules="numpy")
+        definitions, comps = q.program            # the body force: a program (mms_export)
+        dependent |= any(T in sp.sympify(c).free_symbols
+                         for c in comps + [e for _, e in definitions])
+        f = sp.lambdify(X + (T,), comps, modules="numpy",
+                        cse=(lambda _e, d=definitions, c=comps: (d, c)) if definitions
+                        else False)
 
         def evaluate(Xv, t, f=f, n=len(comps)):
             vals = f(*Xv, t if t is not None else 0.0)

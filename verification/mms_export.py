@@ -8,7 +8,10 @@ the parameters, printed from the same sympy expressions the study solves with:
   precision) and a plain infix form (sympy's ``str`` with ``^`` for powers: Floats to 15
   digits, ``Piecewise((value, condition), ..., (value, True))``), the symbol table
   (coordinates, time) with units, the parameter values with units, the domain, which
-  quantity is the data of which boundary, and the gaps;
+  quantity is the data of which boundary, and the gaps; a quantity given as a program
+  (the body force) also has ``subexpressions``, ``[{name, srepr, infix}, ...]`` to
+  evaluate in order (each of the symbols and the names before it), its components being
+  of the symbols and those names;
 - ``python``: a module of numpy functions ``name(coordinates..., t)`` that imports numpy
   only (``sympy.printing.numpy.NumPyPrinter``, common subexpressions as temporaries);
 - ``c``: a header and a source (``sympy.printing.c.C99CodePrinter``), one double-precision
@@ -26,14 +29,22 @@ Families (equations by paper label; the sympy objects reused, never re-derived):
 - fluid ``(massbalcurr)`` / ``(massbalance1)``: ``verification.fluid_studies`` cases built
   by ``mms.fluid_transport.fluid_manufactured`` (through the study's own ``build``);
 - mechanics ``(linearmombalance)``: ``verification.mechanics_studies`` (u, fields, axes,
-  law); P is the study's sympy law evaluated on its F(X), fields and axes;
+  law); P is the study's sympy law evaluated on its F(X), fields and axes, and the body
+  force b0 = -DIV P its exact X-derivative (:func:`_body_force`: 3D b0_i = -dP_iJ/dX_J;
+  axisymmetric, components (r, z), b0_r = -(dP_rR/dR + dP_rZ/dZ + (P_rR - P_thTh)/R),
+  b0_z = -(dP_zR/dR + dP_zZ/dZ + P_zR/R), as ``mms.mechanics``). The study computes b0 by
+  complex-step differentiation of the compiled law; the export differentiates the
+  common subexpressions w_k of P by the chain rule (forward mode, ``sympy.diff`` of each
+  small w_k) and is a program of the w_k and their derivatives dw_k_dX (a few hundred
+  lines; substituted back into one tree it would be 0.1-17 MB of text, the 3D lower
+  bound's the largest). The tests hold it to 1e-12 against the study's body force;
 - coupled ``(linearmombalance)`` + ``(massbalance1)``: ``mms.coupled.manufactured_coupled``
   (``verification.coupled_studies.case_for``), and the solute and collagen of
   ``mms.coupled_species``.
 
-A quantity a study holds only as a compiled or numerical function (the mechanics body
-force, by complex-step differentiation of the compiled law) is not exported: it is listed
-under ``gaps`` with the reason. :data:`NOT_EXPORTABLE` names the studies with no sympy
+A quantity a study holds only as a compiled or numerical function is not exported: it is
+listed under ``gaps`` with the reason (today the interface term of the solute of
+``coupled-axi-q1-upper-species``). :data:`NOT_EXPORTABLE` names the studies with no sympy
 form at all.
 
 Registry: :func:`exporters` maps a study name to a function returning a
@@ -66,11 +77,20 @@ SCHEMA = "growthref.mms-export/1"
 
 @dataclass(frozen=True)
 class Quantity:
-    """One exported quantity: a sympy expression (scalar) or ``sympy.Array`` of them."""
+    """One exported quantity: a sympy expression (scalar) or ``sympy.Array`` of them.
+
+    ``definitions`` (empty for most quantities): a straight-line program, ``((symbol,
+    expression), ...)`` in evaluation order, each expression of the coordinates, the time
+    and the symbols defined before it; ``expr`` is then written in those symbols too
+    (:attr:`program`). The printers write the program as it is (its size is that of the
+    program); :attr:`components` substitutes it back, exact but, printed as a tree, up to
+    tens of MB for the body force of the WLC law: evaluate it through the program
+    (``sympy.lambdify(args, q.program[1], cse=lambda _: q.program)``)."""
 
     expr: object
     unit: str
     description: str
+    definitions: tuple = ()
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -78,11 +98,24 @@ class Quantity:
             else ()
 
     @property
-    def components(self) -> list:
-        """The components, row-major."""
+    def program(self) -> tuple[list, list]:
+        """(definitions, components in their symbols), the components row-major."""
         if isinstance(self.expr, sp.NDimArray):
-            return [sp.sympify(c) for c in self.expr.reshape(len(self.expr))]
-        return [sp.sympify(self.expr)]
+            comps = [sp.sympify(c) for c in self.expr.reshape(len(self.expr))]
+        else:
+            comps = [sp.sympify(self.expr)]
+        return list(self.definitions), comps
+
+    @functools.cached_property
+    def components(self) -> list:
+        """The components, row-major, as expressions of the coordinates and time only."""
+        definitions, comps = self.program
+        if not definitions:
+            return comps
+        full: dict = {}
+        for s, e in definitions:                 # a DAG in memory: linear in the program
+            full[s] = sp.sympify(e).xreplace(full)
+        return [c.xreplace(full) for c in comps]
 
 
 @dataclass(frozen=True)
@@ -122,7 +155,15 @@ class ManufacturedProblem:
         for name, q in self.quantities.items():
             if not name.isidentifier():
                 raise ValueError(f"quantity name {name!r} is not an identifier")
-            stray = set().union(*(c.free_symbols for c in q.components)) - known
+            definitions, comps = q.program
+            defined = set(known)
+            for s, e in definitions:             # each uses the table and earlier names
+                stray = sp.sympify(e).free_symbols - defined
+                if stray or s in defined or not str(s).isidentifier():
+                    raise ValueError(f"{self.study}: quantity {name!r}: definition {s} "
+                                     f"uses {sorted(map(str, stray))} or redefines a name")
+                defined.add(s)
+            stray = set().union(*(c.free_symbols for c in comps)) - defined
             if stray:
                 raise ValueError(f"{self.study}: quantity {name!r} depends on "
                                  f"{sorted(map(str, stray))}, not in the symbol table")
@@ -365,8 +406,85 @@ def _fluid_exporters() -> dict:
 
 _MECH_BOX = {"3d": ((0.5, 1.5), (0.5, 1.5), (0.0, 1.0)),
              "axisymmetric": ((0.5, 1.5), (0.0, 1.0))}
-BODY_FORCE_GAP = ("b0 = -DIV P: the study differentiates the compiled law by complex step "
-                  "(mms.mechanics.manufactured_mechanics); no sympy expression of b0 exists")
+
+
+def _gradient(e, X, grads: dict, directions, name: str, defs: list) -> list:
+    """Forward-mode d e/dX_K for K in ``directions``: e an expression of X (and t) and of
+    symbols s defined before it, whose gradients ``grads[s]`` (atoms, one per coordinate)
+    are known. Partials used in two or more directions are named (``d{name}_d{s}``); the
+    new definitions are appended to ``defs``. Returns one expression per direction."""
+    e = sp.sympify(e)
+    inner = [v for v in e.free_symbols
+             if v in grads and any(grads[v][K] != 0 for K in directions)]
+    partial = {}
+    for v in sorted(inner, key=str):
+        pv = sp.diff(e, v)
+        if not (pv.is_Atom or sum(grads[v][K] != 0 for K in directions) < 2):
+            sym = sp.Symbol(f"d{name}_d{v}")
+            defs.append((sym, pv))
+            pv = sym
+        partial[v] = pv
+    out = []
+    for K in directions:
+        g = sp.diff(e, X[K]) + sp.Add(*(partial[v] * grads[v][K] for v in partial))
+        if g.has(sp.Derivative, sp.Subs):
+            raise RuntimeError(f"unevaluated derivative in d{name}/d{X[K]}: {g}")
+        out.append(g)
+    return out
+
+
+def _body_force(P, X, geometry: str, *, hoop: bool = True) -> Quantity:
+    """b0 = -DIV P of the 3x3 sympy matrix P(X[, t]) (the exported ``P``), as a program.
+
+    P is split into common subexpressions w_k (``sympy.cse``) and each is differentiated
+    in X by the chain rule (forward mode: dw_k/dX_J = d w_k/dX_J|explicit + sum_l
+    (d w_k/d w_l) dw_l/dX_J, every partial from ``sympy.diff`` of one small expression),
+    exact as ``sympy.diff`` of the substituted P and linear in its size. The divergence is
+    that of ``mms.mechanics``: 3D (DIV P)_i = dP_iJ/dX_J; axisymmetric (r, z, no twist)
+    (DIV P)_r = dP_rR/dR + dP_rZ/dZ + (P_rR - P_thTh)/R, (DIV P)_z = dP_zR/dR + dP_zZ/dZ
+    + P_zR/R. t, if present, is a parameter (DIV in X only). ``hoop=False`` drops the
+    hoop terms (the /R terms): a wrong body force, the tests' negative control."""
+    X = list(X)
+    dim = len(X)
+    reps, exprs = sp.cse(list(P), symbols=sp.numbered_symbols("w"), order="none")
+    defs: list = []
+    grads: dict = {}
+
+    def atom(g, sym):
+        if g.is_Atom:
+            return g
+        defs.append((sym, g))
+        return sym
+
+    for s, e in reps:
+        defs.append((s, e))
+        g = _gradient(e, X, grads, range(dim), str(s), defs)
+        grads[s] = [atom(gJ, sp.Symbol(f"d{s}_d{X[J]}")) for J, gJ in enumerate(g)]
+    Pm = sp.Matrix(3, 3, exprs)
+
+    def dP(i, J):
+        return _gradient(Pm[i, J], X, grads, [J], f"P{i}{J}", defs)[0]
+
+    if geometry == "3d":
+        b = [-sum(dP(i, J) for J in range(3)) for i in range(3)]
+    else:
+        R = X[0]
+        hoop_r, hoop_z = ((Pm[0, 0] - Pm[2, 2]) / R, Pm[1, 0] / R) if hoop else (0, 0)
+        b = [-(dP(0, 0) + dP(0, 1) + hoop_r), -(dP(1, 0) + dP(1, 1) + hoop_z)]
+    # keep the definitions the components need (no unused temporaries in the C)
+    needed = set().union(*(sp.sympify(c).free_symbols for c in b))
+    kept = []
+    for sym, e in reversed(defs):
+        if sym in needed:
+            kept.append((sym, e))
+            needed |= e.free_symbols
+    basis = " (r, z)" if geometry == "axisymmetric" else ""
+    what = ("body force b0 = -DIV P per unit reference volume" + basis + ", the source "
+            "that makes u exact in DIV P + b0 = 0; ")
+    what += ("(DIV P)_r = dP_rR/dR + dP_rZ/dZ + (P_rR - P_thTh)/R, (DIV P)_z = dP_zR/dR + "
+             "dP_zZ/dZ + P_zR/R" if geometry == "axisymmetric" else "(DIV P)_i = dP_iJ/dX_J")
+    what += "; a program: the subexpressions w_k of P and their derivatives dw_k_dX, in order"
+    return Quantity(sp.ImmutableDenseNDimArray(b), "N/m^3", what, tuple(reversed(kept)))
 
 
 def _first_piola(u, X, geometry: str, law, fields: dict, axes) -> sp.Matrix:
@@ -416,21 +534,23 @@ def _mechanics_quantities(u, X, geometry: str, fields: dict, axes, P) -> dict:
     out["axes"] = _q(axes, "1", "unit-cell axes, rows N_1, N_2, N_3" + basis)
     out["P"] = _q(P, "Pa", "first Piola stress of the exact solution" + basis
                   + "; traction data T0 = P N")
+    out["body_force"] = _body_force(P, X, geometry)
     return out
 
 
 def _mechanics(study: str, geometry: str, fluid: str, interface: str = "aligned",
-               locking: bool = False) -> ManufacturedProblem:
+               locking: bool = False, finite: bool = False) -> ManufacturedProblem:
     from verification import mechanics_studies as mst
 
+    amplitude = mst.FINITE_AMPLITUDE if finite else 1
     X = mst.X3 if geometry == "3d" else mst.XA
     if locking:
         case = mst.locking_case()
         u, fields = mst.isochoric_displacement(), case.fields
         law = mst.symbolic_law("collagen")         # P^c only, as locking_case
     else:
-        u, fields = mst.exact_displacement(geometry), mst._exact_fields(geometry, True,
-                                                                          interface)
+        u = mst.exact_displacement(geometry, amplitude)
+        fields = mst._exact_fields(geometry, True, interface, amplitude)
         law = mst.symbolic_law(fluid)
     axes = mst._axes_sym(geometry)
     P = _first_piola(u, X, geometry, law, fields, axes)
@@ -449,21 +569,24 @@ def _mechanics(study: str, geometry: str, fluid: str, interface: str = "aligned"
                  "every kappa_f, so P = P^c")
     elif interface == "cut":
         notes += "; the cavitation switch s = cos(pi Z) + 0.3 (R - 1) cuts elements"
+    if amplitude != 1:
+        notes += f"; finite strain: u = {amplitude} x the small-strain u"
     eq, desc = _description(study)
 
     def study_functions():
-        m = case if locking else mst.manufactured(geometry, fluid, interface=interface)
+        kw = {"amplitude": amplitude} if amplitude != 1 else {}
+        m = case if locking else mst.manufactured(geometry, fluid, interface=interface, **kw)
         return {"u": lambda x, tt: m.displacement(x),
                 "grad_u": lambda x, tt: m.grad_displacement(x),
                 "F": lambda x, tt: m.deformation_gradient(x),
-                "P": lambda x, tt: m.first_piola(x)}
+                "P": lambda x, tt: m.first_piola(x),
+                "body_force": lambda x, tt: m.body_force(x)}
 
     return ManufacturedProblem(
         study=study, family="mechanics", equation=eq, description=desc, geometry=geometry,
         coordinates=tuple(X), time=sp.Symbol("t", real=True), bounds=_MECH_BOX[geometry],
         quantities=_mechanics_quantities(u, X, geometry, fields, axes, P),
-        parameters=params, boundary=boundary, gaps={"body_force": BODY_FORCE_GAP},
-        notes=notes, study_functions=study_functions)
+        parameters=params, boundary=boundary, notes=notes, study_functions=study_functions)
 
 
 def _mechanics_exporters() -> dict:
@@ -475,6 +598,8 @@ def _mechanics_exporters() -> dict:
         for f in ("lower", "upper"):
             out[f"mech-{tag}-q2-{f}-fbar"] = (g, f, {})
     out["mech-axi-q2-upper-cut"] = ("axisymmetric", "upper", {"interface": "cut"})
+    for k in (1, 2):
+        out[f"mech-axi-q{k}-upper-finite"] = ("axisymmetric", "upper", {"finite": True})
     out["mech-locking"] = ("3d", "upper", {"locking": True})
     return {n: ("mechanics", functools.partial(_mechanics, n, g, f, **kw))
             for n, (g, f, kw) in out.items()}
@@ -522,7 +647,7 @@ def _coupled(study: str, geometry: str, fluid: str, time_dependent: bool,
     quantities["grad_p"] = _q(_grad(e["p"], X), "Pa/m", "GRAD p")
     quantities["M"] = _q(e["M"], "kg/m^2/s", "fluid flux M^f = D_f J GRAD p (fluidflux)")
     quantities["div_M"] = _q(e["div_M"], "kg/m^3/s", "DIV M^f (reference divergence)")
-    gaps = {"body_force": BODY_FORCE_GAP}
+    gaps = {}
     for name, (key, unit, what) in _COUPLED_OPTIONAL.items():
         if name == "interface_source" and fluid != "upper":
             continue
@@ -566,7 +691,8 @@ def _coupled(study: str, geometry: str, fluid: str, time_dependent: bool,
         out = {"u": case.displacement, "grad_u": case.grad_displacement,
                "F": case.mechanics.deformation_gradient, "P": case.first_piola,
                "rho0_f": case.rho0_f, "grad_rho0_f": case.grad_rho0_f, "p": case.pressure,
-               "grad_p": case.grad_pressure, "M": case.flux, "level_set": case.level_set}
+               "grad_p": case.grad_pressure, "M": case.flux, "level_set": case.level_set,
+               "body_force": case.body_force}
         if species:
             out.update(rho_s=spc.rho_s, grad_rho_s=spc.grad_rho_s, rho0_c=spc.rho0_c,
                        grad_rho0_c=spc.grad_rho0_c, solute_forcing=spc.solute_forcing,
@@ -681,12 +807,17 @@ def to_json(problem: ManufacturedProblem) -> dict:
                                 if k in ("real", "positive", "nonnegative")}}
 
     def quantity(q: Quantity) -> dict:
-        comps = q.components
-        free = set().union(*(c.free_symbols for c in comps))
-        return {"unit": q.unit, "description": q.description, "shape": list(q.shape),
-                "depends_on": [a for a in problem.arguments
-                               if any(str(s) == a for s in free)],
-                "components": [{"srepr": sp.srepr(c), "infix": _infix(c)} for c in comps]}
+        definitions, comps = q.program
+        free = set().union(*(c.free_symbols for c in comps),
+                           *(sp.sympify(e).free_symbols for _, e in definitions))
+        out = {"unit": q.unit, "description": q.description, "shape": list(q.shape),
+               "depends_on": [a for a in problem.arguments
+                              if any(str(s) == a for s in free)]}
+        if definitions:
+            out["subexpressions"] = [{"name": str(s), "srepr": sp.srepr(e),
+                                      "infix": _infix(e)} for s, e in definitions]
+        out["components"] = [{"srepr": sp.srepr(c), "infix": _infix(c)} for c in comps]
+        return out
 
     return {
         "schema": SCHEMA, "study": problem.study, "family": problem.family,
@@ -698,7 +829,10 @@ def to_json(problem: ManufacturedProblem) -> dict:
         "boundary": list(problem.boundary),
         "parameters": {k: vars(p) for k, p in problem.parameters.items()},
         "quantities": {k: quantity(q) for k, q in problem.quantities.items()},
-        "layout": "components row-major; vectors (dim,), tensors (3, 3) [i, J]",
+        "layout": ("components row-major; vectors (dim,), tensors (3, 3) [i, J]; a quantity "
+                   "with subexpressions is a program: evaluate them in order (each of the "
+                   "symbols and the names before it), then the components (of the symbols "
+                   "and the names)"),
         "gaps": dict(problem.gaps),
         "generated_by": {"growthref": __version__, "sympy": sp.__version__},
     }
@@ -746,10 +880,11 @@ def python_source(problem: ManufacturedProblem) -> str:
            "            for c in components]",
            "    return numpy.stack(flat).reshape(tuple(shape) + base)"]
     for name, q in problem.quantities.items():
-        reps, exprs = _cse(q.components)
+        definitions, comps = q.program
+        reps, exprs = _cse(comps)
         out += ["", "", f"def {name}({args}):", f'    """{q.description} ({q.unit}); '
                 f'shape {q.shape}."""'.replace("\\", "\\\\")]
-        out += [f"    {s} = {printer.doprint(v)}" for s, v in reps]
+        out += [f"    {s} = {printer.doprint(v)}" for s, v in definitions + reps]
         body = ", ".join(printer.doprint(v) for v in exprs)
         out.append(f"    return _result({q.shape!r}, [{body}], {args})")
     return "\n".join(out) + "\n"
@@ -774,7 +909,7 @@ def c_sources(problem: ManufacturedProblem) -> tuple[str, str]:
            "#ifndef M_PI", "#define M_PI 3.14159265358979323846", "#endif",
            "#ifndef M_E", "#define M_E 2.71828182845904523536", "#endif"]
     for name, q in problem.quantities.items():
-        n = len(q.components)
+        n = len(q.program[1])
         what = f"{name}: {q.description} ({q.unit})".replace("*/", "* /")
         if q.shape:
             sig = f"void {stem}_{name}({params}, double *out)"
@@ -782,9 +917,11 @@ def c_sources(problem: ManufacturedProblem) -> tuple[str, str]:
         else:
             sig = f"double {stem}_{name}({params})"
         head += [f"/* {what} */", sig + ";", ""]
-        reps, exprs = _cse(q.components)
+        definitions, comps = q.program
+        reps, exprs = _cse(comps)
+        reps = definitions + reps
         used = set().union(*(v.free_symbols for v in exprs),
-                           *(v.free_symbols for _, v in reps))
+                           *(sp.sympify(v).free_symbols for _, v in reps))
         body = [f"   const double {s} = {printer.doprint(v)};" for s, v in reps]
         body += [f"   (void){a};" for a in problem.arguments
                  if a not in {str(s) for s in used}]

@@ -117,3 +117,21 @@ def test_points_outside_the_domain_and_unknown_targets_exit_2(tmp_path, capsys):
     assert main(["compare", p, "--against", "no-such-study"]) == 2
     assert "not a manufactured study" in capsys.readouterr().err
     assert main(["compare", str(tmp_path / "missing.csv"), "--against", STEADY]) == 2
+
+
+def test_a_mechanics_reference_evaluates_the_studys_body_force():
+    """`compare --against mech-*` evaluates the exported body force (a program of common
+    subexpressions) to the study's own complex-step b0 (1e-12 relative: both exact to
+    rounding); a body force without the hoop terms differs by > 1e-3 of it."""
+    from verification import compare as cmp
+    from verification.mechanics_studies import manufactured
+
+    ref = cmp.reference("mech-axi-q1-upper")
+    X = np.random.default_rng(5).uniform(0.5, 1.5, (2, 40))
+    X[1] -= 0.5
+    b_ref = ref.quantities["body_force"][0](X, None)
+    b = manufactured("axisymmetric", "upper").body_force(X)
+    assert np.abs(b_ref - b).max() < 1e-12 * np.abs(b).max()
+    P = manufactured("axisymmetric", "upper").first_piola(X)
+    hoop = np.stack([(P[0, 0] - P[2, 2]) / X[0], P[1, 0] / X[0]])
+    assert np.abs(b_ref - (b + hoop)).max() > 1e-3 * np.abs(b).max()

@@ -5,12 +5,16 @@ back), the Python module and the C source (compiled with the machine's ``cc``, l
 ctypes) are evaluated at seeded random points of the domain and held against the study's
 own numerical functions (where the study has one for the quantity) and against the
 registry's sympy expression lambdified in-process, to 1e-12 relative (max |a - b| over the
-points and components, divided by max |b|). Negative control: one coefficient of a forcing
-times 1.1 is seen by every format. The command line: ``--list``, bad names, bad --out.
+points and components, divided by max |b|). The body force b0 = -DIV P of the mechanics
+(axisymmetric and 3D) and coupled studies, a program of subexpressions, is held so against
+the study's complex-step body_force. Negative controls: one coefficient of a forcing times
+1.1, and the body force without its hoop terms (P_rR - P_thTh)/R, P_zR/R, are seen by every
+format. The command line: ``--list``, bad names, bad --out.
 """
 
 import ast
 import ctypes
+import functools
 import importlib.util
 import json
 import shutil
@@ -31,10 +35,11 @@ STUDIES = (
     "solute-1d-time-bdf2",                # transport: solute, time dependent
     "fluid-axi-p1-space",                 # transport: fluid, cavitation Piecewise
     "fluid-ref-1d-p1-space",              # transport: fluid, reference configuration
-    "mech-axi-q1-upper",                  # mechanics
+    "mech-axi-q1-upper",                  # mechanics (axisymmetric; 3D body force below)
     "coupled-axi-q1-upper-transient",     # coupled, time dependent
 )
 CC = shutil.which("cc")
+problem_of = functools.cache(mx.manufactured_problem)      # built once per test module
 
 
 def relative_error(a, b) -> float:
@@ -58,8 +63,11 @@ def sample(problem, seed: int = 20240611):
 
 
 def lambdified(problem, q):
-    """The registry's expression lambdified in-process: f(X, t) -> shape + (n,)."""
-    f = sp.lambdify(list(problem.coordinates) + [problem.time], q.components, "numpy")
+    """The registry's expression lambdified in-process: f(X, t) -> shape + (n,); a
+    program (the body force) through its subexpressions."""
+    definitions, comps = q.program
+    f = sp.lambdify(list(problem.coordinates) + [problem.time], comps, "numpy",
+                    cse=(lambda _: (definitions, comps)) if definitions else False)
 
     def call(X, t):
         vals = [np.broadcast_to(np.asarray(v, float), t.shape) for v in f(*X, t)]
@@ -119,15 +127,24 @@ def json_function(record, name, form="srepr"):
     syms = [sp.Symbol(s["name"], **s["assumptions"])
             for s in record["symbols"]["coordinates"] + [record["symbols"]["time"]]]
     q = record["quantities"][name]
-    if form == "srepr":
-        comps = [sp.sympify(c["srepr"]) for c in q["components"]]
-    else:
-        table = {str(s): s for s in syms}
-        comps = [sp.parse_expr(c["infix"].replace("^", "**"), local_dict=table)
-                 for c in q["components"]]
+    table = {str(s): s for s in syms}
+
+    def parse(entry):
+        if form == "srepr":
+            return sp.sympify(entry["srepr"])
+        return sp.parse_expr(entry["infix"].replace("^", "**"), local_dict=table)
+
+    definitions = []
+    for entry in q.get("subexpressions", []):         # in order, each of the names before
+        e, s = parse(entry), sp.Symbol(entry["name"])
+        assert e.free_symbols <= set(table.values()), f"{name}: {s} uses unknown names"
+        definitions.append((s, e))
+        table[entry["name"]] = s
+    comps = [parse(c) for c in q["components"]]
     for c in comps:
-        assert c.free_symbols <= set(syms), f"{name}: symbols outside the table"
-    f = sp.lambdify(syms, comps, "numpy")
+        assert c.free_symbols <= set(table.values()), f"{name}: symbols outside the table"
+    f = sp.lambdify(syms, comps, "numpy",
+                    cse=(lambda _: (definitions, comps)) if definitions else False)
     shape = tuple(q["shape"])
 
     def call(X, t):
@@ -145,7 +162,7 @@ def write_all(problem, directory):
 
 @pytest.fixture(scope="module", params=STUDIES)
 def exported(request, tmp_path_factory):
-    problem = mx.manufactured_problem(request.param)
+    problem = problem_of(request.param)
     out = write_all(problem, tmp_path_factory.mktemp(problem.stem))
     out["problem"] = problem
     out["study"] = problem.study_functions()
@@ -172,9 +189,15 @@ def references(exported):
 
 def test_registry_expressions_are_the_studies(exported):
     references(exported)              # asserts the agreement
-    study, quantities = exported["study"], exported["problem"].quantities
+    problem = exported["problem"]
+    study, quantities = exported["study"], problem.quantities
     # every numerical function of the study names an exported quantity, checked above
     assert study and set(study) <= set(quantities)
+    if problem.family in ("mechanics", "coupled"):
+        # the body force is exported and held against the study's complex-step b0
+        assert "body_force" in study and "body_force" in quantities
+        assert "body_force" not in problem.gaps
+        assert quantities["body_force"].shape == (len(problem.coordinates),)
 
 
 def test_python_export_matches_the_study(exported):
@@ -246,12 +269,72 @@ def test_every_study_is_exportable_or_named_with_its_reason():
     assert families == {"solute", "fluid", "mechanics", "coupled"}
 
 
-def test_gaps_are_listed_in_every_format(tmp_path):
-    problem = mx.manufactured_problem("mech-axi-q1-upper")
-    assert "body_force" in problem.gaps and "body_force" not in problem.quantities
+def formats_of(problem, ex, name):
+    """quantity ``name`` of the exports ``ex`` of ``problem``, by format: f(X, t)."""
+    out = {"python": lambda X, t: getattr(ex["python"], name)(*X, t),
+           "json srepr": json_function(ex["json"], name),
+           "json infix": json_function(ex["json"], name, "infix")}
+    if CC is not None:
+        out["c"] = c_function(compile_c(ex["c_path"]), problem, name)
+    return out
+
+
+def test_3d_body_force_in_every_format(tmp_path):
+    """A 3D mechanics study's b0 (the exporter's code path; u and b0 only, P's export is
+    the axisymmetric study's above) against the study's complex-step body force."""
+    full = problem_of("mech-3d-q1-upper")
+    assert "body_force" not in full.gaps
+    problem = mx.ManufacturedProblem(**{**vars(full), "quantities": {
+        k: full.quantities[k] for k in ("u", "body_force")}})
     ex = write_all(problem, tmp_path)
-    assert "body_force" in ex["json"]["gaps"] and "body_force" in ex["python"].GAPS
-    assert "body_force" in (tmp_path / f"{problem.stem}.h").read_text()
+    X, t = sample(problem)
+    study = problem.study_functions()
+    for name in ("u", "body_force"):
+        ref = study[name](X, t)
+        assert relative_error(lambdified(problem, problem.quantities[name])(X, t), ref) <= REL
+        for fmt, f in formats_of(problem, ex, name).items():
+            assert relative_error(f(X, t), ref) <= REL, f"3D {fmt} {name}"
+
+
+def test_negative_control_body_force_without_hoop_terms_is_seen(tmp_path):
+    """b0 without (P_rR - P_thTh)/R and P_zR/R, exported in every format, disagrees with the
+    study's body force; the right one agrees (the same points)."""
+    problem = problem_of("mech-axi-q1-upper")
+    P = sp.Matrix(3, 3, problem.quantities["P"].components)
+    q = problem.quantities["body_force"]
+    bad_q = mx._body_force(P, problem.coordinates, problem.geometry, hoop=False)
+    assert bad_q.unit == q.unit and len(bad_q.definitions) <= len(q.definitions)
+    bad = mx.ManufacturedProblem(**{**vars(problem), "study": problem.study + "-no-hoop",
+                                    "quantities": {"body_force": bad_q}})
+    ex = write_all(bad, tmp_path)
+    X, t = sample(problem)
+    ref = problem.study_functions()["body_force"](X, t)
+    assert relative_error(lambdified(problem, q)(X, t), ref) <= REL
+    for fmt, f in formats_of(bad, ex, "body_force").items():
+        assert relative_error(f(X, t), ref) > 1e-3, f"{fmt}: the dropped hoop terms went unseen"
+
+
+def test_finite_strain_body_force_is_the_studys():
+    """The finite-strain studies (u doubled) export their own problem."""
+    problem = mx.manufactured_problem("mech-axi-q1-upper-finite")
+    X, t = sample(problem)
+    study = problem.study_functions()
+    for name in ("u", "P", "body_force"):
+        q = problem.quantities[name]
+        assert relative_error(lambdified(problem, q)(X, t), study[name](X, t)) <= REL, name
+    small = problem_of("mech-axi-q1-upper").quantities["u"]
+    assert relative_error(lambdified(problem, small)(X, t),
+                          lambdified(problem, problem.quantities["u"])(X, t) / 2) <= REL
+
+
+def test_gaps_are_listed_in_every_format(tmp_path):
+    assert not hasattr(mx, "BODY_FORCE_GAP")          # the body force is exported now
+    problem = mx.manufactured_problem("solute-1d-p1-diffusive")
+    gapped = mx.ManufacturedProblem(**{**vars(problem), "gaps": {"some_term": "why not"}})
+    ex = write_all(gapped, tmp_path)
+    assert ex["json"]["gaps"] == {"some_term": "why not"}
+    assert ex["python"].GAPS == {"some_term": "why not"}
+    assert "some_term: why not" in (tmp_path / f"{problem.stem}.h").read_text()
 
 
 # ----------------------------------------------------------------- command line
