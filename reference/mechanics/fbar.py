@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from reference.mechanics.tissue import QuadratureFields
+from reference.tensor import cofactor_and_det
 
 FORMULATIONS = ("fbar", "plain")
 
@@ -143,18 +144,10 @@ def element_stress_and_tangent(F: np.ndarray, w: np.ndarray, model, fields: Quad
 
 
 def _inverse_transpose_and_det(F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(F^-T, det F) of (..., 3, 3) by cofactors, F^-T = cof F / det F (5-10x faster than
-    ``np.linalg.inv`` and ``det`` on batches of 3 x 3; equal to round-off for the well
-    conditioned F of an admissible state). det F <= 0 gives a meaningless F^-T (the caller
-    raises)."""
-    a, b, c = F[..., 0, 0], F[..., 0, 1], F[..., 0, 2]
-    d, e, f = F[..., 1, 0], F[..., 1, 1], F[..., 1, 2]
-    g, h, i = F[..., 2, 0], F[..., 2, 1], F[..., 2, 2]
-    cof = np.empty(F.shape)
-    cof[..., 0, 0], cof[..., 0, 1], cof[..., 0, 2] = e * i - f * h, f * g - d * i, d * h - e * g
-    cof[..., 1, 0], cof[..., 1, 1], cof[..., 1, 2] = c * h - b * i, a * i - c * g, b * g - a * h
-    cof[..., 2, 0], cof[..., 2, 1], cof[..., 2, 2] = b * f - c * e, c * d - a * f, a * e - b * d
-    J = a * cof[..., 0, 0] + b * cof[..., 0, 1] + c * cof[..., 0, 2]
+    """(F^-T, det F) of (..., 3, 3) by cofactors, F^-T = cof F / det F
+    (``reference.tensor.cofactor_and_det``). det F <= 0 gives a meaningless F^-T (the
+    caller raises)."""
+    cof, J = cofactor_and_det(F)
     with np.errstate(divide="ignore", invalid="ignore"):
         m = cof / J[..., None, None]
     return m, J

@@ -159,7 +159,7 @@ def test_tangent_is_the_directional_derivative_of_the_residual(case, amplitude, 
     try:
         err = _directional_error(s, u, v)
     except ValueError as exc:                 # a random state may lock or invert an element
-        assume("locking" not in str(exc) and "det" not in str(exc))
+        assume(not any(w in str(exc) for w in ("locking", "inverted", "det F")))
         raise
     assert err < 1e-6
 

@@ -142,7 +142,7 @@ def test_residual_is_objective_for_any_rotation_and_state(Q, amplitude, seed, ca
     try:
         err = _objectivity_error(None, None, solver=s, Q=Q, amplitude=amplitude, seed=seed)
     except ValueError as exc:                  # a random state may invert or lock an element
-        assume("locking" not in str(exc) and "det" not in str(exc))
+        assume(not any(w in str(exc) for w in ("locking", "inverted", "det F")))
         raise
     assert err < 1e-12
 
