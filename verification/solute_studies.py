@@ -7,7 +7,10 @@ Galerkin orthogonality removes the space error and only the time error remains.
 Regimes (verification.md): "diffusive" keeps Pe_h = |a| h / (2D) < 1 on every grid
 (Galerkin rates, L2 k+1, H1 k, SUPG norm k); "advective" keeps Pe_h > 1 on every grid
 (SUPG norm k + 1/2; L2 between the SUPG bound k + 1/2 and the best-approximation order
-k + 1, asserted as 0.75 + k +- 0.25 + slack).
+k + 1, asserted as 0.75 + k +- 0.25 + slack); "transitional" spans Pe_h ~ 0.3 ... 3 over
+its levels (:func:`transitional_case`), where tau changes regime and the SUPG diffusive
+(Hessian) term is of the same size as the advective one: only the envelope of the two
+limits can be asserted (:data:`TRANSITIONAL_NOTES`).
 
 Each ``run(quick)`` returns a :class:`verification.convergence.StudyResult`.
 """
@@ -90,6 +93,32 @@ def steady_case(geometry: str, regime: str) -> Case:
                     2 + sp.sin(x + y + z) / 2, D)
     raise ValueError(f"geometry {geometry!r}")
 
+
+# D of the transitional studies, per (geometry, order): the coarsest level has Pe_h ~ 3, the
+# finest ~ 0.2-0.4 (element diameter h, |a| = |m^f / rho^f| over the quadrature points)
+TRANSITIONAL_D = {("1d", 1): 0.015, ("1d", 2): 0.03, ("axisymmetric", 1): 0.035,
+                  ("axisymmetric", 2): 0.07, ("3d", 1): 0.12, ("3d", 2): 0.13}
+
+
+def transitional_case(geometry: str, order: int) -> Case:
+    """The steady case of :func:`steady_case` with the D of :data:`TRANSITIONAL_D`, so that
+    Pe_h crosses 1 over the study's levels: tau goes from h/(2|a|) to its diffusive limit
+    and the SUPG term -tau (a . grad w) div[D grad rho_h] (non-zero for P2, and for Q1 in
+    the axisymmetric geometry) is as large as the advective residual."""
+    base = steady_case(geometry, "diffusive")
+    return Case(base.geometry, base.rho_s, base.m_f, base.rho_f,
+                TRANSITIONAL_D[(geometry, order)])
+
+
+TRANSITIONAL_NOTES = (
+    "Theory: for SUPG with tau ~ min(h/|a|, h^2/D) the error in the SUPG norm is "
+    "O((D^1/2 + (|a| h)^1/2) h^k) uniformly in Pe (Johnson, Navert & Pitkaranta 1984; Roos, "
+    "Stynes & Tobiska 2008, Part III, the streamline-diffusion estimates), hence L2 >= "
+    "k + 1/2 on every grid; as Pe_h -> 0 the Galerkin rates L2 k + 1, H1 and SUPG norm k "
+    "return. Asserted (guaranteed): the envelope of the two limits, L2 in [k + 1/2, k + 1], "
+    "H1 and SUPG norm in [k, k + 1/2], each +- 0.2 (pre-asymptotic drift of a three-level "
+    "fit), and the finest error <= 10 x the interpolant's (Cea-type). Reported (observed): "
+    "the fitted orders in the table.")
 
 # tensor D-bar^s = (R theta/M_s) F D^s F^T (R40): the solute's molar mass (glucose,
 # kg/mol) and the Table's temperature; D^s is chosen so that (R theta/M_s) D^s = D0
@@ -271,7 +300,9 @@ def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
     """Steady manufactured study over meshes with ``levels`` elements per direction
     (``build_kw``: extra arguments of :func:`build_problem`, e.g. a flipped Neumann sign)."""
     build_kw = build_kw or {}
-    case = steady_case(geometry, regime) if case is None else case
+    if case is None:
+        case = (transitional_case(geometry, order) if regime == "transitional"
+                else steady_case(geometry, regime))
     man, src = compile_case(case, form)
     out, pes = [], []
     for n in levels:
@@ -292,8 +323,14 @@ def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
     if expected is None:
         if regime == "diffusive":
             expected = {"L2": k + 1.0, "H1": float(k), "SUPG": float(k)}
+        elif regime == "transitional":
+            # the envelope of the two limits: L2 [k+1/2, k+1], H1 and SUPG [k, k+1/2]
+            expected = {"L2": k + 0.75, "H1": k + 0.25, "SUPG": k + 0.25}
         else:
             expected = {"L2": k + 1.0, "SUPG": k + 0.5}
+    if tolerance is None and regime == "transitional":
+        # half the envelope's width (0.25) plus the 0.2 slack of a three-level fit
+        tolerance = {"L2": 0.45, "H1": 0.45, "SUPG": 0.45}
     if tolerance is None:
         # 0.2: pre-asymptotic drift of a three-level fit on these grids. Advective L2: the
         # claim is one-sided, L2 >= k + 1/2 (SUPG theory); k + 1 +- 0.7 accepts
@@ -304,10 +341,15 @@ def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
         # Cea-type cap: the finest-grid error may exceed the nodal interpolant's error in
         # the same norm by at most QUASI_OPTIMALITY (an a-priori constant, not a fit)
         caps = interpolant_caps({k_: interp[k_] for k_ in expected}, factor=QUASI_OPTIMALITY)
-    side = "< 1" if regime == "diffusive" else "> 1"
-    ok_side = all((p[1] < 1) if regime == "diffusive" else (p[0] > 1) for p in pes)
-    notes = (notes + f" Pe_h range over levels: {min(p[0] for p in pes):.3g}.."
-             f"{max(p[1] for p in pes):.3g} (required {side}: {'ok' if ok_side else 'VIOLATED'});"
+    side = {"diffusive": "< 1", "advective": "> 1",
+            "transitional": "spanning 1, within 0.1..10"}[regime]
+    lo, hi = min(p[0] for p in pes), max(p[1] for p in pes)
+    if regime == "transitional":
+        ok_side = 0.1 <= lo < 1 < hi <= 10
+    else:
+        ok_side = all((p[1] < 1) if regime == "diffusive" else (p[0] > 1) for p in pes)
+    notes = (notes + f" Pe_h range over levels: {lo:.3g}.."
+             f"{hi:.3g} (required {side}: {'ok' if ok_side else 'VIOLATED'});"
              f" tau={tau}, form={form}, source={case.source}"
              f"{', Neumann on ' + '/'.join(case.neumann) if case.neumann else ''}"
              f"{', tensor D-bar' if hasattr(case.D, 'shape') else ''}.").strip()
@@ -580,20 +622,51 @@ _SPATIAL = {
     "solute-3d-p2-diffusive": ("3d", 2, "diffusive", (1, 2, 4), (1, 2, 4, 8)),
     "solute-3d-p1-advective": ("3d", 1, "advective", (2, 4, 8), (2, 4, 8, 16)),
     "solute-3d-p2-advective": ("3d", 2, "advective", (2, 4, 8), (1, 2, 4, 8)),
+    # transitional: the same Pe_h span in quick and full form (full: ratio ~ sqrt 2)
+    "solute-1d-p1-transitional": ("1d", 1, "transitional", (8, 16, 32, 64),
+                                  (8, 11, 16, 23, 32, 45, 64)),
+    "solute-1d-p2-transitional": ("1d", 2, "transitional", (4, 8, 16, 32),
+                                  (4, 6, 8, 11, 16, 23, 32)),
+    "solute-axi-p1-transitional": ("axisymmetric", 1, "transitional", (4, 8, 16, 32),
+                                   (4, 6, 8, 11, 16, 23, 32)),
+    "solute-axi-p2-transitional": ("axisymmetric", 2, "transitional", (2, 4, 8, 16),
+                                   (2, 3, 4, 6, 8, 11, 16)),
+    "solute-3d-p1-transitional": ("3d", 1, "transitional", (2, 4, 8, 16),
+                                  (2, 3, 4, 6, 8, 11, 16)),
+    "solute-3d-p2-transitional": ("3d", 2, "transitional", (2, 4, 8), (2, 3, 4, 6, 8, 12)),
 }
+# the Pe_h range each transitional study spans over its quick levels and over its full
+# levels (the same except for 3D P2, whose full form adds n = 12), as printed in its notes
+TRANSITIONAL_PE = {"solute-1d-p1-transitional": ((0.28, 3.1), (0.28, 3.1)),
+                   "solute-1d-p2-transitional": ((0.28, 3.1), (0.28, 3.1)),
+                   "solute-axi-p1-transitional": ((0.26, 3.0), (0.26, 3.0)),
+                   "solute-axi-p2-transitional": ((0.26, 3.0), (0.26, 3.0)),
+                   "solute-3d-p1-transitional": ((0.21, 2.7), (0.21, 2.7)),
+                   "solute-3d-p2-transitional": ((0.39, 2.6), (0.26, 2.6))}
 # quick forms too slow for the default test suite (> 5 s each): run behind `slow`
 SLOW_QUICK = ("solute-3d-p2-advective",)
 
 
 def _register_spatial(name, spec):
     geometry, order, regime, quick_levels, full_levels = spec
+    if regime == "transitional":
+        (lo, hi), (lo_full, hi_full) = TRANSITIONAL_PE[name]
+        span = f"Pe_h {lo:g}..{hi:g} over the levels" + (
+            "" if (lo, hi) == (lo_full, hi_full) else f" ({lo_full:g}..{hi_full:g} full)")
+        what = (f"{span}, D = "
+                f"{TRANSITIONAL_D[(geometry, order)]:g}; asserted: L2 in [k+1/2, k+1], "
+                "H1/SUPG in [k, k+1/2]")
+        notes = TRANSITIONAL_NOTES
+    else:
+        what = f"Pe_h {'< 1' if regime == 'diffusive' else '> 1'} on every grid"
+        notes = ""
 
     @register_study(name, "stabilizedmassbal",
-                    f"steady MMS, {geometry}, P{order}, {regime} (Pe_h "
-                    f"{'< 1' if regime == 'diffusive' else '> 1'} on every grid), "
+                    f"steady MMS, {geometry}, P{order}, {regime} ({what}), "
                     "SUPG (Tezduyar tau)")
     def run(quick: bool = True) -> StudyResult:
-        return spatial_study(name, geometry, order, regime, quick_levels if quick else full_levels)
+        return spatial_study(name, geometry, order, regime,
+                             quick_levels if quick else full_levels, notes=notes)
 
     return run
 

@@ -57,6 +57,10 @@ with the history h = -(a[1] rho^n + a[2] rho^{n-1}), and theta = 1 (both schemes
 implicit in the rate). With v = 0 the material derivative is d/dt at fixed x; ``div_v`` is
 accepted as data (the mesh is the current configuration).
 
+Beyond the printed form (both off by default): ``tau_transient="steady"`` leaves the
+transient limit dt/2 out of tau, ``dc="yzbeta"`` adds YZbeta discontinuity capturing; what
+each costs and buys on a travelling front is measured by ``verification.supg_transient``.
+
 Symbols -> names: rho^s -> ``rho_s`` (kg/m^3), rho^f -> ``rho_f`` (kg/m^3), m^f -> ``m_f``
 (kg/m^2/s), D-bar^s -> ``D`` (m^2/s, isotropic or tensor), h -> ``neumann`` data, v -> ``div_v`` (1/s), pi^s -> ``source``
 (kg/m^3/s), tau (s). Fields at quadrature points are in scikit-fem layout (dim, e, q).
@@ -78,6 +82,8 @@ from reference.registry import Equation
 from reference.transport import supg
 
 FORMS = ("standard", "original")
+TAU_TRANSIENT = ("paper", "steady")   # tau with or without the transient limit dt/2
+DC_KINDS = ("none", "yzbeta")          # discontinuity capturing
 SCHEMES = ("be", "bdf2")   # the subset of timeint.SCHEMES with theta = 1 (implicit rate)
 SIGN_RTOL = 1e-12          # round-off tolerance of the sign check (relative, and kg/m^3 floor)
 
@@ -438,6 +444,19 @@ class SoluteProblem:
         facets: the right side int_Gamma_h w h dGamma of ``(stabilizedmassbal)``.
     form : "standard" ``(morestdform)`` or "original" ``(massbalcurrsol)``.
     tau : "tezduyar" (paper), "brooks-hughes", or "none" (Galerkin).
+    tau_transient : "paper" (default): in a time step tau includes the transient limit
+        tau_S2 = dt/2, (tau_S1^-2 + (dt/2)^-2 + tau_S3^-2)^(-1/2), as Tezduyar & Osawa (2000)
+        and the paper; "steady": tau from the steady limits only (dt = inf in tau), the
+        choice of John & Novo (2011), whose estimates need a tau that does not vanish
+        with dt. Changes nothing in a steady solve.
+    dc : "none" (default, the paper prints no discontinuity capturing) or "yzbeta": the
+        YZbeta shock-capturing term sum_K int_K nu (grad w . grad rho) of Tezduyar & Senga
+        (2006) and Bazilevs, Calo, Tezduyar & Hughes (2007), nu from
+        :func:`reference.transport.supg.yzbeta_viscosity` with ``dc_beta`` (1 smooth,
+        2 sharp) and the scale ``dc_reference`` Y (kg/m^3, e.g. the front's jump,
+        required). nu is evaluated from the last two converged states (lagged by one step,
+        so each step stays linear in rho and Newton keeps its exact Jacobian); zero on the
+        first step, which has no rate to evaluate; transient marches only.
     check_sign : raise ``ConcentrationError`` (a ValueError) on negative (below
         -1e-12 max(1 kg/m^3, max|rho|)) or non-finite concentrations after each solve,
         naming the step and the location (``reference.validation.nonnegative_concentration``).
@@ -457,6 +476,10 @@ class SoluteProblem:
     neumann: Sequence | None = None
     check_sign: bool = True
     matrix_norm: str = "2"
+    tau_transient: str = "paper"
+    dc: str = "none"
+    dc_beta: float = 1.0
+    dc_reference: float | None = None
     newton_atol: float | None = None   # None: newton_rtol * || |J| |u| || (scale-aware)
     newton_rtol: float = 1e-12
 
@@ -465,6 +488,18 @@ class SoluteProblem:
             raise ValueError(f"form must be one of {FORMS}, got {self.form!r}")
         if self.tau not in supg.TAU_KINDS:
             raise ValueError(f"tau must be one of {supg.TAU_KINDS}, got {self.tau!r}")
+        if self.tau_transient not in TAU_TRANSIENT:
+            raise ValueError(f"tau_transient must be one of {TAU_TRANSIENT}, got "
+                             f"{self.tau_transient!r}")
+        if self.dc not in DC_KINDS:
+            raise ValueError(f"dc must be one of {DC_KINDS}, got {self.dc!r}")
+        if self.dc != "none":
+            if self.dc_reference is None or not check.number("dc_reference",
+                                                             self.dc_reference) > 0:
+                raise ValueError(f"dc={self.dc!r} needs dc_reference > 0 (the scale Y of "
+                                 f"rho_s, kg/m^3), got {self.dc_reference!r}")
+            if check.number("dc_beta", self.dc_beta) not in (1.0, 2.0):
+                raise ValueError(f"dc_beta must be 1 or 2, got {self.dc_beta!r}")
         D = np.asarray(self.D, float)
         if not np.all(np.isfinite(D)):
             raise ValueError("D must be finite")
@@ -553,6 +588,8 @@ class SoluteProblem:
         a = fl.velocity
         if self.tau == "none":
             return np.zeros((1, 1))
+        if self.tau_transient == "steady":
+            dt = np.inf
         if self.tau == "tezduyar":
             return element_matrix_tau(self.space, a=a, D=self.D, dt=dt,
                                       matrix_norm=self.matrix_norm)
@@ -604,14 +641,17 @@ class SoluteProblem:
         return {"fl": fl, "a": a, "D": D, "c0": c0, "dpi": dpi, "rate_coef": rate_coef,
                 "grad": grad, "Dgrad": Dgrad, "t": t, "strong": strong, "galerkin": galerkin_pointwise, "tau": tau}
 
-    def residual_vector(self, u, t, alpha0, hist, dt) -> np.ndarray:
-        """Weak residual of (stabilizedmassbal) at every dof (Dirichlet rows not yet set)."""
+    def residual_vector(self, u, t, alpha0, hist, dt, nu_dc=None) -> np.ndarray:
+        """Weak residual of (stabilizedmassbal) at every dof (Dirichlet rows not yet set);
+        ``nu_dc`` (e, q), m^2/s: a given discontinuity-capturing diffusivity (``dc``)."""
         S = self.space
         T = self._terms(u, t, alpha0, hist, dt)
         aGw = np.einsum("ieq,nieq->neq", T["a"], S.G)                   # a . grad w_a
         be = (np.einsum("neq,eq->ne", S.N, T["galerkin"] * S.dx)          # int w (...)
               + np.einsum("nieq,ieq->ne", S.G, T["Dgrad"] * S.dx)         # int grad w.D grad
               + np.einsum("neq,eq->ne", aGw, T["tau"] * T["strong"] * S.dx))  # SUPG
+        if nu_dc is not None:                                           # int nu grad w.grad
+            be = be + np.einsum("nieq,ieq->ne", S.G, nu_dc * T["grad"] * S.dx)
         return S.assemble_vector(be) - self.boundary_vector(t)
 
     def boundary_vector(self, t: float) -> np.ndarray:
@@ -626,7 +666,7 @@ class SoluteProblem:
         Neumann data per unit time."""
         return float(sum(fb.integrate(h(fb.x, fb.normals, t)) for fb, h in self._boundaries))
 
-    def jacobian_matrix(self, u, t, alpha0, hist, dt) -> sp.csr_matrix:
+    def jacobian_matrix(self, u, t, alpha0, hist, dt, nu_dc=None) -> sp.csr_matrix:
         S = self.space
         T = self._terms(u, t, alpha0, hist, dt)
         aGw = np.einsum("ieq,nieq->neq", T["a"], S.G)
@@ -649,6 +689,8 @@ class SoluteProblem:
         dstrong = aGw + lin[None] * S.N - ddiv                          # d R / d u_b, (n, e, q)
         Ae = (np.einsum("aeq,beq,eq->eab", S.N, dgal, S.dx) + kmat
               + np.einsum("aeq,beq,eq->eab", aGw, dstrong, T["tau"] * S.dx))
+        if nu_dc is not None:
+            Ae = Ae + np.einsum("aieq,bieq,eq->eab", S.G, S.G, nu_dc * S.dx)
         return S.assemble_matrix(Ae)
 
     def _constrain(self, t):
@@ -661,34 +703,43 @@ class SoluteProblem:
                              f"value per dirichlet dof), got shape {g.shape}")
         return np.broadcast_to(g, self.dirichlet_dofs.shape)
 
-    def solve_level(self, u_guess, t, alpha0, hist, dt) -> NewtonResult:
-        """Solve one implicit level (steady when dt = inf) by Newton."""
+    def solve_level(self, u_guess, t, alpha0, hist, dt, nu_dc=None) -> NewtonResult:
+        """Solve one implicit level (steady when dt = inf) by Newton (``nu_dc``: a given
+        discontinuity-capturing diffusivity, see :meth:`dc_viscosity`)."""
         dd = self.dirichlet_dofs
         g = self._constrain(t)
+        kw = {} if nu_dc is None else {"nu_dc": nu_dc}
         u0 = np.array(u_guess, float)
         if g is not None:
             u0[dd] = g
 
         def residual(u):
-            r = self.residual_vector(u, t, alpha0, hist, dt)
+            r = self.residual_vector(u, t, alpha0, hist, dt, **kw)
             if g is not None:
                 r[dd] = u[dd] - g
             return r
 
         def jacobian(u):
-            J = self.jacobian_matrix(u, t, alpha0, hist, dt)
-            if g is not None:
-                J = J.tolil()
-                J[dd, :] = 0.0
-                J[dd, dd] = 1.0
-                J = J.tocsr()
-            return J
+            J = self.jacobian_matrix(u, t, alpha0, hist, dt, **kw)
+            return J if g is None else constrained_rows(J, dd)
 
         atol = self.newton_atol
         if atol is None:     # relative to the size of the residual's terms (units, mesh)
             atol = self.newton_rtol * residual_scale(jacobian(u0), u0, dd if g is not None
                                                      else None)
         return newton(residual, jacobian, u0, atol=atol, rtol=self.newton_rtol)
+
+    def dc_viscosity(self, u, u_prev, t: float, dt: float) -> np.ndarray:
+        """YZbeta diffusivity nu (e, q), m^2/s, from the state u at time t and u_prev at
+        t - dt: the residual Z = (u - u_prev)/dt + A(u) - div[D grad u] - pi^s - f at t,
+        the shock direction j = grad u / |grad u| and h_JGN = 2 / sum_b |j . grad N_b|
+        (:func:`reference.transport.supg.yzbeta_viscosity`)."""
+        S = self.space
+        T = self._terms(u, t, 1.0, u_prev, dt)
+        h = supg.streamline_length(a=np.moveaxis(T["grad"], 0, -1),
+                                   grad_N=np.moveaxis(S.G, (0, 1), (-2, -1)))
+        return supg.yzbeta_viscosity(Z=T["strong"], grad_rho=T["grad"], h=h,
+                                     Y=self.dc_reference, beta=self.dc_beta)
 
     def check(self, u, step: int, t: float) -> None:
         """Raise ValueError naming the step, time and location of a NaN or negative value."""
@@ -746,7 +797,12 @@ class SoluteProblem:
                 raise ValueError(f"scheme {scheme!r}: step {n} would be {w.scheme!r}; the "
                                  f"solute steps are implicit (theta = 1) only")
             alpha0, hist = w.a[0], w.history(u, u_prev if w.uses_history else None)
-            res = self.solve_level(u, t, alpha0, hist, dt)
+            if self.dc == "none":
+                res = self.solve_level(u, t, alpha0, hist, dt)
+            else:   # lagged: from the two last converged states (none on the first step)
+                nu = (np.zeros(self.space.dx.shape) if u_prev is None
+                      else self.dc_viscosity(u, u_prev, t - dt, dt))
+                res = self.solve_level(u, t, alpha0, hist, dt, nu_dc=nu)
             self.check(res.x, n, t)
             u_prev, u = u, res.x
             out.times.append(t)
@@ -780,6 +836,32 @@ class March:
     newton_iterations: list
     u: np.ndarray | None = None
     inflow: list = field(default_factory=list)
+
+
+def constrained_rows(J: sp.spmatrix, dofs: np.ndarray) -> sp.csr_matrix:
+    """J with the rows ``dofs`` replaced by unit rows (Dirichlet constraints), CSR.
+
+    The same matrix, entry for entry and in the same storage order, as
+    ``J.tolil(); J[dofs, :] = 0; J[dofs, dofs] = 1; J.tocsr()`` for a canonical CSR J
+    (sorted indices, no duplicates), built directly from the CSR arrays: the LIL round
+    trip took a third of a 3D P2 solve.
+    """
+    J = sp.csr_matrix(J)
+    if not J.has_canonical_format:
+        J.sum_duplicates()
+    n = J.shape[0]
+    dofs = np.unique(np.asarray(dofs, dtype=np.int64))
+    fixed = np.zeros(n, bool)
+    fixed[dofs] = True
+    rows = np.repeat(np.arange(n), np.diff(J.indptr))
+    keep = ~fixed[rows]
+    r = np.concatenate([rows[keep], dofs])
+    c = np.concatenate([J.indices[keep].astype(np.int64), dofs])
+    v = np.concatenate([J.data[keep], np.ones(dofs.size)])
+    order = np.lexsort((c, r))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=n))])
+    return sp.csr_matrix((v[order], c[order].astype(J.indices.dtype),
+                          indptr.astype(J.indptr.dtype)), shape=J.shape)
 
 
 def reaction_coefficient(source: Source, rho_s: np.ndarray) -> np.ndarray:

@@ -19,9 +19,9 @@ Two definitions, both pointwise on arrays (no mesh, no scikit-fem):
    ``||.||`` is the matrix 2-norm (largest singular value) by default; the Frobenius norm
    is selectable. For 1D P1 with constant a, D on an element of length h both norms give
    tau_S1 = h / (2|a|) and tau_S3 = h^2 / (4 D) (``tests/transport/test_supg_tau.py``).
-   What was checked: the original paper could not be read in full here; the definitions
-   above are those of ``shared/design/verification.md``; they were checked by dimensions
-   (c ~ |a| h^(d-1), k ~ D h^(d-2), k~ ~ |a|^2 h^(d-2), so tau_S1 and tau_S3 are times and
+   What was checked: the definitions above are the element-matrix ones of Tezduyar &
+   Osawa (2000) as commonly restated, checked here by dimensions, not against the original
+   text (c ~ |a| h^(d-1), k ~ D h^(d-2), k~ ~ |a|^2 h^(d-2), so tau_S1 and tau_S3 are times and
    Re_K is a cell Peclet number) and by their 1D P1 limits, which coincide with the
    well-known advective (h/2|a|) and diffusive (h^2/4D) limits of Tezduyar (2003).
    Note: tau_S3 is the *diffusive* limit although it is written tau_S1 Re_K.
@@ -33,6 +33,15 @@ Two definitions, both pointwise on arrays (no mesh, no scikit-fem):
    With P1 it makes steady 1D constant-coefficient problems without source nodally exact.
    In multi-D h is the streamline element length h_UGN = 2|a| / sum_a |a . grad N_a|
    (Tezduyar 2003), computed by :func:`streamline_length`.
+
+3. **Transient limit optional**: ``SoluteProblem(tau_transient="steady")`` drops tau_S2
+   (dt = inf in the formulas above), the remedy of John & Novo (2011) for the loss of
+   accuracy of a tau that vanishes with dt; the default "paper" keeps it.
+
+4. **YZbeta discontinuity capturing** (Tezduyar & Senga 2006; Bazilevs et al. 2007):
+   :func:`yzbeta_viscosity`, an added diffusivity proportional to the residual, for
+   layers SUPG leaves oscillating (``SoluteProblem(dc="yzbeta")``; off by default, the
+   paper prints none).
 
 Units: a in m/s, D in m^2/s, h in m, dt in s, tau in s.
 """
@@ -171,6 +180,34 @@ def streamline_length(*, a, grad_N) -> np.ndarray:
     an = np.linalg.norm(a, axis=-1)
     with np.errstate(divide="ignore", invalid="ignore"):
         return np.where(an > 0, 2.0 * an / np.where(s > 0, s, 1.0), np.nan)
+
+
+def yzbeta_viscosity(*, Z, grad_rho, h, Y: float, beta: float = 1.0) -> np.ndarray:
+    """YZbeta discontinuity-capturing diffusivity [m^2/s] (Tezduyar & Senga 2006;
+    Bazilevs, Calo, Tezduyar & Hughes 2007, for a scalar unknown)::
+
+        nu = |Y^-1 Z| (|Y^-1 grad rho|^2)^(beta/2 - 1) (h_JGN / 2)^beta
+
+    ``Z`` (...) the strong residual of the equation (kg/m^3/s), ``grad_rho`` (dim, ...)
+    (kg/m^4), ``h`` (...) the element length along j = grad rho / |grad rho|,
+    h_JGN = 2 / sum_b |j . grad N_b| (:func:`streamline_length` with a = grad rho; m),
+    ``Y`` > 0 the scale of rho (kg/m^3; it cancels for beta = 1), ``beta`` 1 (smoother
+    layers) or 2 (sharper). nu = 0 where grad rho = 0 (no layer direction). Added to the
+    weak form as sum_K int_K nu grad w . grad rho: it vanishes with the residual, so it is
+    consistent in the sense that an exact solution makes it zero.
+    """
+    if beta not in (1.0, 2.0):
+        raise ValueError(f"beta must be 1 or 2, got {beta!r}")
+    if not (np.isfinite(Y) and Y > 0):
+        raise ValueError(f"Y must be finite and > 0, got {Y!r}")
+    Z = np.asarray(Z, float)
+    g = np.linalg.norm(np.asarray(grad_rho, float), axis=0)
+    h = np.asarray(h, float)
+    live = (g > 0) & np.isfinite(h)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        nu = (np.abs(Z) / Y) * (np.where(live, g, 1.0) / Y) ** (beta - 2.0) \
+            * (np.where(live, h, 0.0) / 2.0) ** beta
+    return np.where(live, nu, 0.0)
 
 
 EQUATIONS = (

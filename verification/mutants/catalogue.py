@@ -77,7 +77,7 @@ MECH_FAST = (T + "mechanics/test_kernel.py", T + "mechanics/test_solver_properti
 MECH_MMS = (T + "mechanics/test_mms_orders.py",)
 SOLUTE = (T + "transport/test_solute_solver.py", T + "transport/test_solute_twins.py",
           T + "transport/test_solute_forms.py", T + "transport/test_solute_gaps.py",
-          T + "transport/test_solute_convergence.py")
+          T + "transport/test_solute_convergence.py", T + "transport/test_supg_regimes.py")
 FLUID = (T + "transport/test_fluid_newton.py", T + "transport/test_fluid_stability.py",
          T + "transport/test_fluid_configurations.py", T + "transport/test_fluid_mms.py")
 COUPLED = (T + "coupling/test_jacobian.py", T + "coupling/test_species.py",
