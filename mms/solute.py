@@ -188,7 +188,7 @@ def manufacture(*, geometry: str, form: str, rho_s, m_f, rho_f, div_v=0, D, sour
                 forcing_form: str | None = None) -> ManufacturedSolute:
     """Compile a manufactured problem. ``forcing_form`` (default ``form``) selects the
     operator the forcing is derived from: deriving it from the original form and solving
-    the standard form measures the difference between the two (audit item 10)."""
+    the standard form measures the difference between the two (register R10)."""
     ff = form if forcing_form is None else forcing_form
     m_f = tuple(sp.sympify(m) for m in m_f)
     rho_f = sp.sympify(rho_f)

@@ -2,7 +2,7 @@
 
 Each layer-1 module lists what it implements in a module-level ``EQUATIONS`` tuple of
 :class:`Equation`; :func:`all_equations` collects them for ``growthref equations`` and the
-README's label table. ``departs`` marks an implementation that deliberately differs from
+label table of ``docs/equations.md``. ``departs`` marks an implementation that deliberately differs from
 the printed form; ``reading`` then names the register entry (``docs/interpretation.md``).
 """
 

@@ -5,7 +5,7 @@ What is timed, per mesh (medians of ``repeats`` runs, all in one process, side b
 - ``residual``: ``MechanicsSolver.residual(u)`` (F, F-bar, stresses, assembly);
 - ``jacobian``: ``MechanicsSolver.jacobian(u)`` (consistent tangent, assembly to CSR);
 - ``laplacian``: a plain scikit-fem vector Laplacian ``ddot(grad u, grad v)`` on the same
-  mesh, element and quadrature (``BilinearForm.assemble``), the yardstick of the issue's
+  mesh, element and quadrature (``BilinearForm.assemble``), the yardstick of the
   throughput goal: (residual + jacobian) / laplacian within a factor of 3;
 - ``solve``: the linear solve K du = -R with each solver of ``reference.fem.linsolve``
   (``superlu``; ``pardiso`` if pypardiso is installed; ``amg``, smoothed aggregation with

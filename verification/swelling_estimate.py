@@ -1,4 +1,4 @@
-"""Audit item 16: are the swelling example's numbers mutually consistent?
+"""Register R16: are the swelling example's numbers mutually consistent?
 
 Section ``swelling`` prints: bath 410 kg/m^3 against rho0^f_ini = 400 (current
 concentration at the boundary), first-order sink Pi^f = -k^f (rho0^f - rho0^f_ini),

@@ -85,6 +85,7 @@ from reference.mechanics.assembly import MechanicsAssembler
 from reference.fem.timeint import weights
 from reference.mechanics.fbar import FORMULATIONS, element_stress_and_tangent
 from reference.mechanics.kinematics import unit_cell_axes
+from reference.mechanics.solver import free_rigid_motions
 from reference.mechanics.tissue import QuadratureFields, TissueModel
 from reference.registry import Equation
 from reference.tensor import inv, transpose
@@ -117,6 +118,11 @@ class Constraint:
     whose locations satisfy ``where``.
 
     where : X (dim, n) -> bool (n,); value : float or (X (dim, n), t) -> (n,).
+    component : an integer in [0, dim) for u, 0 for a scalar field (checked when the
+        problem is built, naming ``constraints[i]``). To be solved, the constraints on u
+        must remove every rigid motion (axisymmetric: the axial translation; 3D: three
+        translations and three rotations), as for the mechanics solver
+        (:meth:`CoupledProblem.check_rigid_motions`, called by the solvers).
     current : field ``rho0_f`` only: ``value`` is a current concentration rho^f (a bath,
         section ``curr-ref-mb``), held as rho0^f = J_a value with J_a the node's mean
         dilatation (module docstring; default False: ``value`` is rho0^f itself).
@@ -281,22 +287,27 @@ class CoupledProblem:
         self._cons: dict[str, list] = {n: [] for n in self.names}
         locs = self.asm.basis.doflocs
         current = []
-        for c in self.constraints:
+        for i, c in enumerate(self.constraints):
             if c.field not in self.names:
-                raise ValueError(f"constraint field must be one of {self.names}, "
-                                 f"got {c.field!r}")
+                raise ValueError(f"constraints[{i}]: constraint field must be one of "
+                                 f"{self.names}, got {c.field!r}")
             if c.current and c.field != "rho0_f":
-                raise ValueError(f"current=True is a bath on rho0_f (a current "
-                                 f"concentration), not on {c.field!r}")
+                raise ValueError(f"constraints[{i}]: current=True is a bath on rho0_f (a "
+                                 f"current concentration), not on {c.field!r}")
+            k = c.component
+            n_comp = self.dim if c.field == "u" else 1
+            if (isinstance(k, (bool, np.bool_)) or not isinstance(k, (int, np.integer))
+                    or not 0 <= k < n_comp):
+                what = (f"an integer in [0, {self.dim}) for u" if c.field == "u"
+                        else f"0 for the scalar field {c.field!r}")
+                raise ValueError(f"constraints[{i}] (field {c.field!r}): component must be "
+                                 f"{what}, got {k!r}")
             sel = np.flatnonzero(np.asarray(c.where(locs), dtype=bool))
             if sel.size == 0:
-                raise ValueError(f"constraint on {c.field!r} (component {c.component}) "
-                                 f"selects no dof")
+                raise ValueError(f"constraints[{i}]: constraint on {c.field!r} (component "
+                                 f"{c.component}) selects no dof")
             if c.field == "u":
-                if not 0 <= c.component < self.dim:
-                    raise ValueError(f"u component must be in [0, {self.dim}), "
-                                     f"got {c.component}")
-                local = self.dim * sel + c.component
+                local = self.dim * sel + int(k)
             else:
                 local = sel
             self._cons[c.field].append((local, locs[:, sel], c.value))
@@ -330,6 +341,22 @@ class CoupledProblem:
         whatever the balance needs (the reaction, :meth:`bath_outflow`), and the
         projection row p = p^ stays, so that rho0^f at the node follows the law. (Where
         both p and rho0^f are given, each replaces its own rows.)"""
+
+    def free_rigid_motions(self) -> list[str]:
+        """The rigid motions the constraints on u leave free (empty: all removed): the
+        mechanics solver's check (:func:`reference.mechanics.solver.free_rigid_motions`)
+        on the constrained u dofs."""
+        return free_rigid_motions(self.asm.basis.doflocs, self.geometry, self._given["u"])
+
+    def check_rigid_motions(self) -> None:
+        """``ValueError`` naming the rigid motions the constraints on u leave free (with
+        one, the momentum tangent is singular). The solvers call it before their first
+        residual, as ``MechanicsSolver.solve`` does; a problem built only to evaluate
+        residuals or Jacobians at a given state needs no constraint on u."""
+        free = self.free_rigid_motions()
+        if free:
+            raise ValueError(f"constraints: the constraints on u leave rigid motions free: "
+                             f"{'; '.join(free)} (the tangent is singular; constrain them)")
 
     def _values(self, name: str, t: float, dofs: np.ndarray) -> np.ndarray:
         d = self._given[name]
@@ -419,15 +446,25 @@ class CoupledProblem:
         (``rho0_c`` defaults to ``fields["rho0_c"]`` at the nodes)."""
         X = self.asm.basis.doflocs
 
-        def nodal(v, n):
-            return np.broadcast_to(np.asarray(v(X) if callable(v) else v, float), (n,)).copy()
-        uu = np.zeros(self.layout.sizes[0]) if u is None else nodal(u, self.layout.sizes[0])
-        parts = {"u": uu, "rho0_f": nodal(rho0_f, self.n_scalar), "p": nodal(p, self.n_scalar)}
+        def nodal(name, v, n):
+            a = np.asarray(v(X) if callable(v) else v, float)
+            try:
+                return np.broadcast_to(a, (n,)).copy()
+            except ValueError:
+                per = ("one per displacement dof, interleaved by component" if name == "u"
+                       else "one per node of the scalar space")
+                got = f"{name}(X) returned" if callable(v) else f"{name} has"
+                raise ValueError(f"initial_state: {got} shape {a.shape}; field {name!r} "
+                                 f"needs a scalar or shape ({n},) ({per})") from None
+        uu = (np.zeros(self.layout.sizes[0]) if u is None
+              else nodal("u", u, self.layout.sizes[0]))
+        parts = {"u": uu, "rho0_f": nodal("rho0_f", rho0_f, self.n_scalar),
+                 "p": nodal("p", p, self.n_scalar)}
         if "rho_s" in self.names:
-            parts["rho_s"] = nodal(rho_s, self.n_scalar)
+            parts["rho_s"] = nodal("rho_s", rho_s, self.n_scalar)
         if "rho0_c" in self.names:
-            parts["rho0_c"] = nodal(self.fields["rho0_c"] if rho0_c is None else rho0_c,
-                                    self.n_scalar)
+            parts["rho0_c"] = nodal("rho0_c", self.fields["rho0_c"] if rho0_c is None
+                                    else rho0_c, self.n_scalar)
         return self.layout.join(parts)
 
     # ------------------------------------------------------------------ element terms

@@ -229,6 +229,7 @@ class _Step:
 
 
 def _start(problem, x0, ctx, linear_solver, rtol, atol) -> _Step:
+    problem.check_rigid_motions()            # a free rigid motion: a singular tangent
     K0 = problem.jacobian(x0, ctx)
     scales = problem.residual_scales(x0, ctx, K=K0)          # its floors from K0's blocks
     norm = CoupledNorm(problem, scales)

@@ -26,7 +26,7 @@ Input is checked where it enters, naming the culprit: the mesh (not empty), the 
 shape), the axes and body force shapes, each Dirichlet condition (an integer component,
 a boolean ``where`` of one entry per dof location, a finite value per selected dof), and,
 at ``solve``, the initial state's length, the counts and tolerances, and that the
-Dirichlet conditions remove every rigid motion (:meth:`MechanicsSolver.free_rigid_motions`;
+Dirichlet conditions remove every rigid motion (:func:`free_rigid_motions`;
 otherwise the tangent is singular).
 """
 
@@ -178,6 +178,59 @@ def _at_points(value, X: np.ndarray, name: str) -> np.ndarray:
         e = int(np.argwhere(out <= 0.0)[0][0])
         raise ValueError(f"field {name!r} must be > 0 (element {e})")
     return out
+
+
+def rigid_motions(doflocs: np.ndarray, geometry: str) -> tuple[np.ndarray, list[str]]:
+    """The infinitesimal rigid motions at the displacement dofs, (n_dofs, k), and their
+    names, for dof locations ``doflocs`` (dim, n) and dofs interleaved by component
+    (dof ``dim * a + c`` is component c at location a).
+
+    3D (k = 6): the translations along x, y, z and the rotations w x (X - X_c) about the
+    axes through the centroid X_c of the dof locations (scaled by the mesh extent, so
+    each column's entries are at most about 1). Axisymmetric (k = 1): the translation
+    along z; a radial translation is not rigid (it strains the hoop direction).
+    """
+    X = np.asarray(doflocs, float)
+    n = X.shape[1]
+    if geometry == "axisymmetric":
+        modes = np.zeros((2 * n, 1))
+        modes[1::2, 0] = 1.0
+        return modes, ["translation along z"]
+    Y = (X - X.mean(axis=1, keepdims=True)) / max(float(np.max(np.ptp(X, axis=1))), 1e-300)
+    modes = np.zeros((3 * n, 6))
+    for i in range(3):
+        modes[i::3, i] = 1.0
+        modes[:, 3 + i] = np.cross(np.eye(3)[i], Y.T).reshape(3 * n)
+    names = ["translation along x", "translation along y", "translation along z",
+             "rotation about x", "rotation about y", "rotation about z"]
+    return modes, names
+
+
+def free_rigid_motions(doflocs: np.ndarray, geometry: str,
+                       dirichlet_dofs: np.ndarray) -> list[str]:
+    """The rigid motions (:func:`rigid_motions`) that Dirichlet conditions on the
+    displacement dofs ``dirichlet_dofs`` leave free (empty: all removed).
+
+    A rigid motion m is removed iff it is nonzero at some Dirichlet dof; a combination
+    of them is free iff the Dirichlet rows of the modes, (n_D, k), have a null vector.
+    The modes that vanish at every Dirichlet dof are named singly, a remaining null
+    vector as the combination (coefficients of the unit-scaled modes of
+    :func:`rigid_motions`). With a free rigid motion the tangent is singular.
+    """
+    modes, names = rigid_motions(doflocs, geometry)
+    A = modes[np.asarray(dirichlet_dofs, dtype=int)]
+    tol = 1e-10                       # the modes' entries are 0 or of order 1
+    single = np.linalg.norm(A, axis=0) <= tol
+    free = [names[j] for j in np.flatnonzero(single)]
+    rest = np.flatnonzero(~single)
+    if rest.size:
+        _, sv, Vt = np.linalg.svd(A[:, rest], full_matrices=True)
+        sv = np.concatenate([sv, np.zeros(rest.size - sv.size)])
+        for v in Vt[sv <= tol * sv.max()]:
+            v = v / v[np.argmax(np.abs(v))]
+            free.append(" + ".join(f"{c:.3g} {names[j]}" for c, j in zip(v, rest)
+                                   if abs(c) > 1e-6))
+    return free
 
 
 class MechanicsSolver:
@@ -386,51 +439,14 @@ class MechanicsSolver:
                              f"(n_elements, n_points) array); got {sorted(self.problem.fields)}")
 
     def rigid_motions(self) -> tuple[np.ndarray, list[str]]:
-        """The infinitesimal rigid motions at the dofs, (n_dofs, k), and their names.
-
-        3D (k = 6): the translations along x, y, z and the rotations w x (X - X_c) about the
-        axes through the centroid X_c of the dof locations (scaled by the mesh extent, so
-        each column's entries are at most about 1). Axisymmetric (k = 1): the translation
-        along z; a radial translation is not rigid (it strains the hoop direction).
-        """
-        X = self.doflocs
-        n = X.shape[1]
-        if self.problem.geometry == "axisymmetric":
-            modes = np.zeros((self.n_dofs, 1))
-            modes[1::2, 0] = 1.0
-            return modes, ["translation along z"]
-        Y = (X - X.mean(axis=1, keepdims=True)) / max(float(np.max(np.ptp(X, axis=1))), 1e-300)
-        modes = np.zeros((self.n_dofs, 6))
-        for i in range(3):
-            modes[i::3, i] = 1.0
-            modes[:, 3 + i] = np.cross(np.eye(3)[i], Y.T).reshape(3 * n)
-        names = ["translation along x", "translation along y", "translation along z",
-                 "rotation about x", "rotation about y", "rotation about z"]
-        return modes, names
+        """The infinitesimal rigid motions at the dofs, (n_dofs, k), and their names
+        (:func:`rigid_motions`)."""
+        return rigid_motions(self.doflocs, self.problem.geometry)
 
     def free_rigid_motions(self) -> list[str]:
-        """The rigid motions the Dirichlet conditions leave free (empty: all removed).
-
-        A rigid motion m is removed iff it is nonzero at some Dirichlet dof; a combination
-        of them is free iff the Dirichlet rows of the modes, (n_D, k), have a null vector.
-        The modes that vanish at every Dirichlet dof are named singly, a remaining null
-        vector as the combination (coefficients of the unit-scaled modes of
-        :meth:`rigid_motions`). With a free rigid motion the tangent is singular.
-        """
-        modes, names = self.rigid_motions()
-        A = modes[self.dirichlet_dofs]
-        tol = 1e-10                       # the modes' entries are 0 or of order 1
-        single = np.linalg.norm(A, axis=0) <= tol
-        free = [names[j] for j in np.flatnonzero(single)]
-        rest = np.flatnonzero(~single)
-        if rest.size:
-            _, sv, Vt = np.linalg.svd(A[:, rest], full_matrices=True)
-            sv = np.concatenate([sv, np.zeros(rest.size - sv.size)])
-            for v in Vt[sv <= tol * sv.max()]:
-                v = v / v[np.argmax(np.abs(v))]
-                free.append(" + ".join(f"{c:.3g} {names[j]}" for c, j in zip(v, rest)
-                                       if abs(c) > 1e-6))
-        return free
+        """The rigid motions the Dirichlet conditions leave free (empty: all removed;
+        :func:`free_rigid_motions`). With a free rigid motion the tangent is singular."""
+        return free_rigid_motions(self.doflocs, self.problem.geometry, self.dirichlet_dofs)
 
     def chain_stretch(self, u: np.ndarray, load: float = 1.0) -> dict | None:
         """The largest chain stretch r/L over the quadrature points, and where.

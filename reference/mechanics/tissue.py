@@ -19,7 +19,7 @@ Equations
 
 Two additive options of the lower bound (defaults: the reading R14, bit-identical):
 
-- ``lower_flux="fluid"`` (reading LB-c of the flux driver, scenes.md N3): the momentum
+- ``lower_flux="fluid"`` (reading LB-c of the flux driver, register R93): the momentum
   balance keeps ``(equalpr)``, but the stress that drives the fluid flux is the fluid's own
   h(J^*) of ``(Pf)`` with ``(cavitation)``, J^* = det F rho0_sat / rho0^f (R3), as in the
   upper bound: the "pressure difference, induced by the concentration difference" of

@@ -145,8 +145,8 @@ def test_accelerated_converges_in_two_or_three_passes():
     """Without drainage the projected fixed-stress split with the finishing transport
     solve takes 2 passes (measured on 6 x 24); control (old behaviour): the pointwise law
     without the finishing solve needs >= 3x as many. With the bath (the drainage layer,
-    previous test) Anderson does the work: at most 10 passes (measured 7), the issue's
-    bound for a coupled solver."""
+    previous test) Anderson does the work: at most 10 passes (measured 7), the bound
+    this project sets for a coupled solver."""
     pb, x0, ctx = _impermeable_state()
     new = solve_step("accelerated", pb, x0.copy(), ctx)
     old = solve_step("accelerated", pb, x0.copy(), ctx, fixed_stress="pointwise",

@@ -1,6 +1,6 @@
 """The table of layer-1 equations behind ``growthref equations``: complete and resolvable.
 
-Issue 2 lists the pointwise laws that must be implemented; each must appear with its paper
+Every pointwise law of the paper must be implemented and appear with its paper
 label, and those that depart from the printed form must say so and name a register entry.
 """
 

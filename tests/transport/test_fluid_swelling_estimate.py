@@ -1,4 +1,4 @@
-"""Audit item 16 figures (verification.swelling_estimate), checked where a closed form
+"""Register R16 figures (verification.swelling_estimate), checked where a closed form
 exists, with the geometry as negative control."""
 
 import math

@@ -1,4 +1,4 @@
-"""Audit item 10: (massbalcurrsol) against (stdform)/(morestdform), symbolically and by
+"""Register R10: (massbalcurrsol) against (stdform)/(morestdform), symbolically and by
 manufactured solutions (register R10)."""
 
 from __future__ import annotations

@@ -27,7 +27,7 @@ def element_matrices_1d(h: float, a: float, D: float, order: int = 1, n: int = 4
 def test_tezduyar_p1_closed_forms(norm, h, a, D):
     _, c, k, kt = element_matrices_1d(h, a, D)
     t1, t2, t3 = supg.tezduyar_tau_components(c=c, k=k, k_tilde=kt, dt=0.3, matrix_norm=norm)
-    # closed forms of verification.md; rtol 1e-12: only round-off separates them
+    # the 1D P1 closed forms (register R50); rtol 1e-12: only round-off separates them
     np.testing.assert_allclose(t1, h / (2 * abs(a)), rtol=1e-12)
     np.testing.assert_allclose(t3, h**2 / (4 * D), rtol=1e-12)
     np.testing.assert_allclose(t2, 0.15, rtol=0)

@@ -1,4 +1,5 @@
-"""The order helpers on the fixture of verification.md and on synthetic data."""
+"""The order helpers on a worked Richardson/GCI example (register V1) and on synthetic
+data."""
 
 import math
 
@@ -18,7 +19,7 @@ from verification.convergence import (
 
 
 def test_known_gci_fixture():
-    # h = 1, 2, 4 with f = 0.97050, 0.96854, 0.96178 (verification.md). The printed
+    # h = 1, 2, 4 with f = 0.97050, 0.96854, 0.96178 (register V1). The printed
     # p = 1.78618479 differs from the exact ln(0.00676/0.00196)/ln 2 = 1.7861696 by
     # 1.5e-5 (the fixture was made with rounded intermediates), so p is checked to 2e-5
     # and every derived figure to the digits the fixture prints, relative 2e-5.

@@ -52,9 +52,9 @@ def test_checker_rejects_a_bad_entry(tmp_path):
     assert not re.search(r"^##+ +\**Pinned by", bad.read_text(), re.MULTILINE)
 
 
-def test_readme_equation_table_is_current():
-    from verification.register import README, readme_with_table
+def test_equation_table_is_current():
+    from verification.register import EQUATIONS_DOC, with_equation_table
 
-    text = README.read_text()
-    assert readme_with_table(text) == text, \
-        "README.md's equation table is stale: run `python -m verification.register`"
+    text = EQUATIONS_DOC.read_text()
+    assert with_equation_table(text) == text, \
+        "docs/equations.md's equation table is stale: run `python -m verification.register`"

@@ -12,7 +12,8 @@ import pytest
 
 from verification import resnorms as rn
 
-PAPER = Path("/work/shared/paper/narayanan-growth-porous-tissue.tex")
+# the table as printed: the paper's LaTeX source of Table resnorms, kept verbatim here
+PRINTED = Path(__file__).resolve().parent / "data" / "resnorms-table.tex"
 ROWS = rn.load()
 
 
@@ -35,13 +36,26 @@ def parse_latex_table(text: str) -> list[tuple[str, int, int, str, str]]:
     return out
 
 
-@pytest.mark.skipif(not PAPER.exists(), reason="the paper's source is not available")
+def is_the_printed_table(printed, rows) -> bool:
+    """The rows hold exactly the printed entries, in the printed order."""
+    return len(printed) == len(rows) and all(
+        (row.case, row.pass_, row.iteration) == (case, p, k)
+        and row.residual == float(res) and row.cpu_s == float(cpu)
+        for (case, p, k, res, cpu), row in zip(printed, rows, strict=True))
+
+
 def test_data_file_is_the_printed_table():
-    printed = parse_latex_table(PAPER.read_text())
-    assert len(printed) == len(ROWS)
-    for (case, p, k, res, cpu), row in zip(printed, ROWS, strict=True):
-        assert (row.case, row.pass_, row.iteration) == (case, p, k)
-        assert row.residual == float(res) and row.cpu_s == float(cpu)
+    printed = parse_latex_table(PRINTED.read_text())
+    assert len(printed) == 56            # 8 passes: 34 strong and 22 weak iterations
+    assert is_the_printed_table(printed, ROWS)
+
+
+def test_printed_table_check_rejects_a_changed_entry():
+    # negative control: one residual mistyped in the transcription, or one row dropped
+    printed = parse_latex_table(PRINTED.read_text())
+    assert not is_the_printed_table(printed, [replace(ROWS[3], residual=1.076e-4)
+                                              if i == 3 else r for i, r in enumerate(ROWS)])
+    assert not is_the_printed_table(printed, ROWS[:-1])
 
 
 # ----------------------------------------------------------------------------- CPU
