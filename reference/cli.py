@@ -13,7 +13,7 @@
     growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
     growthref reference --list | NAME [--json PATH|-]
-    growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE
+    growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE|scene:DIR
                   [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH|-] [--plot PATH]
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
                                         a study's manufactured problem, for other codes
@@ -632,7 +632,7 @@ def _parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="hold another code's output against ours")
     p.add_argument("results", nargs="+", metavar="RESULT",
                    help="CSV (x[,y,z][,t], fields), a mesh file meshio reads, or a .pvd")
-    p.add_argument("--against", required=True, metavar="STUDY|crosscheck:CASE")
+    p.add_argument("--against", required=True, metavar="STUDY|crosscheck:CASE|scene:DIR")
     p.add_argument("--field", action="append", default=[], metavar="NAME=OURS[:UNIT]")
     p.add_argument("--time", type=float, default=None, help="the results' time (s)")
     p.add_argument("--tol", type=float, default=0.0,

@@ -1,6 +1,6 @@
 """``growthref compare``: another code's output held against ours.
 
-    growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE
+    growthref compare RESULT [RESULT ...] --against STUDY|crosscheck:CASE|scene:DIR
         [--field NAME=OURS[:UNIT] ...] [--time T] [--tol T] [--json PATH] [--plot PATH]
 
 RESULT: a CSV with a header row (columns ``x``, then ``y``, ``z`` as the geometry needs,
@@ -16,7 +16,16 @@ The reference (``--against``):
   sympy expressions the study uses: ``verification.mms_export``); our error band is 0;
 - ``crosscheck:steady-layer-source`` (the exact solution of the FiPy cross-check's steady
   case) or ``crosscheck:transient-mm`` (our P2 SUPG BDF2 solution on 729 elements at
-  t = 0.1, with its Richardson error estimate from 243 elements as our band).
+  t = 0.1, with its Richardson error estimate from 243 elements as our band);
+- ``scene:DIR``, a run of one of our scenes (``growthref run NAME --out DIR``): its fields
+  (``fields.pvd``) interpolated at the result's points with the Q1 shape functions of our
+  mesh, at the output time equal to the result's; our band per field from the refinement
+  triple when DIR holds one (``growthref run NAME --out DIR --convergence``: levels x0.5
+  and x2), the grid convergence estimate of the error of DIR's run in the maximum norm,
+  1.25 max|f - f_x2| 2^p / (2^p - 1) with p observed from the triple's maximum
+  differences (a triple that does not converge gives no band and says so); without a
+  triple the band is 0 and the report says so; to either, 64 eps of the field's largest
+  value is added (the interpolation's round-off at our own nodes).
 
 Reported per field: the maximum difference and where it is; the L2 difference (the FE
 norm of the difference's P1/Q1 interpolant for a mesh; the root mean square over the
@@ -130,7 +139,113 @@ def _read_mesh(p: Path, time: float | None) -> Snapshot:
 def reference(target: str) -> Reference:
     if target.startswith("crosscheck:"):
         return _crosscheck_reference(target.split(":", 1)[1])
+    if target.startswith("scene:"):
+        return _scene_reference(target.split(":", 1)[1])
     return _study_reference(target)
+
+
+class _SceneRun:
+    """The fields of one scene run directory: output times, the Q1 mesh, nodal values."""
+
+    def __init__(self, directory: Path):
+        import meshio
+        import skfem
+
+        pvd = directory / "fields.pvd"
+        if not (directory / "summary.json").is_file() or not pvd.is_file():
+            raise CompareInputError(f"scene:{directory}: not a scene run directory (no "
+                                    f"summary.json and fields.pvd; write one with "
+                                    f"`growthref run NAME --out DIR`)")
+        self.directory = directory
+        self.files = {float(ds.get("timestep")): directory / ds.get("file")
+                      for ds in ET.parse(pvd).getroot().iter("DataSet")}
+        first = meshio.read(next(iter(self.files.values())))
+        quads = [c for c in first.cells if c.type == "quad"]
+        if len(quads) != 1 or len(first.cells) != 1:
+            raise CompareInputError(f"scene:{directory}: expected one block of Q1 quads, "
+                                    f"found {[c.type for c in first.cells]}")
+        pts = np.asarray(first.points[:, :2], dtype=float)
+        self.mesh = skfem.MeshQuad(pts.T.copy(), quads[0].data.T.copy())
+        self.basis = skfem.Basis(self.mesh, skfem.ElementQuad1())
+        self.names = {k: np.asarray(v).shape[1:] for k, v in first.point_data.items()}
+        self._values: dict[float, dict] = {}
+
+    def at_time(self, t: float) -> dict:
+        times = np.array(sorted(self.files))
+        k = int(np.argmin(np.abs(times - t)))
+        if abs(times[k] - t) > 1e-9 * max(1.0, abs(t)):
+            raise CompareInputError(f"scene:{self.directory}: no output at t = {t:g} s (ours: "
+                                    f"{', '.join(f'{v:g}' for v in times)} s)")
+        if times[k] not in self._values:
+            import meshio
+
+            m = meshio.read(self.files[times[k]])
+            self._values[times[k]] = {n: np.asarray(v, dtype=float)
+                                      for n, v in m.point_data.items()}
+        return self._values[times[k]]
+
+    def interpolate(self, name: str, X: np.ndarray, t: float) -> np.ndarray:
+        """(n,) or (k, n) at the points X (2, n): Q1 interpolation on our mesh."""
+        P = self.basis.probes(np.asarray(X, dtype=float))
+        v = self.at_time(t)[name]
+        return P @ v if v.ndim == 1 else (P @ v).T
+
+
+def _scene_band(run: _SceneRun, directory: Path) -> tuple[dict, str]:
+    """Per field, the GCI estimate of the error of ``run`` from levels x0.5 and x2 (module
+    docstring), over the output times the three share; ({}, why) without a triple."""
+    levels = [directory / "levels" / name for name in ("x0.5", "x2")]
+    if not all((d / "fields.pvd").is_file() for d in levels):
+        return {}, "no refinement triple in the run directory (run it with --convergence): " \
+                   "our band is 0"
+    coarse, fine = (_SceneRun(d) for d in levels)
+    X = run.mesh.p
+    band, notes = {}, []
+    shared = sorted(set(run.files) & set(coarse.files) & set(fine.files))
+    for name in run.names:
+        d_cm = d_mf = 0.0
+        for t in shared:
+            f_m = run.at_time(t)[name]
+            f_c = coarse.interpolate(name, X, t)
+            f_f = fine.interpolate(name, X, t)
+            f_c, f_f = (a if a.ndim == 1 else a.T for a in (f_c, f_f))
+            d_cm = max(d_cm, float(np.max(np.abs(f_m - f_c))))
+            d_mf = max(d_mf, float(np.max(np.abs(f_f - f_m))))
+        if d_mf == 0.0:
+            band[name] = 0.0
+        elif d_cm <= d_mf:
+            notes.append(f"{name}: the triple does not converge (max differences "
+                         f"{d_cm:.3g}, {d_mf:.3g}): no band")
+        else:
+            p = math.log(d_cm / d_mf) / math.log(2.0)
+            band[name] = 1.25 * d_mf * 2.0**p / (2.0**p - 1.0)
+    return band, "; ".join(notes) or (f"our band from the refinement triple at "
+                                      f"t = {', '.join(f'{t:g}' for t in shared)} s")
+
+
+def _scene_reference(path: str) -> Reference:
+    directory = Path(path)
+    run = _SceneRun(directory)
+    band, band_note = _scene_band(run, directory)
+    units = {}
+    try:
+        import json
+
+        with open(directory / "summary.json") as fh:
+            units = json.load(fh).get("units", {}).get("fields", {})
+    except (OSError, ValueError):
+        pass
+    # the interpolation's own round-off at our nodes: 64 eps of the field's largest value
+    # over the output times (a result equal to ours must agree at --tol 0)
+    for name in run.names:
+        size = max(float(np.max(np.abs(run.at_time(t)[name]))) for t in run.files)
+        band[name] = band.get(name, 0.0) + 64 * np.finfo(float).eps * size
+    quantities = {name: ((lambda X, t, n=name: run.interpolate(n, X, t)),
+                         units.get(name, "see summary.json")) for name in run.names}
+    lo, hi = run.mesh.p.min(axis=1), run.mesh.p.max(axis=1)
+    return Reference(f"scene:{directory}", 2, tuple(zip(lo.tolist(), hi.tolist())),
+                     quantities, True, band=band,
+                     note=f"our scene run in {directory}, Q1 interpolation; {band_note}")
 
 
 def _study_reference(study: str) -> Reference:

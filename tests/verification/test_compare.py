@@ -135,3 +135,67 @@ def test_a_mechanics_reference_evaluates_the_studys_body_force():
     P = manufactured("axisymmetric", "upper").first_piola(X)
     hoop = np.stack([(P[0, 0] - P[2, 2]) / X[0], P[1, 0] / X[0]])
     assert np.abs(b_ref - (b + hoop)).max() > 1e-3 * np.abs(b).max()
+
+
+# ------------------------------------------------------------------ against a scene run
+@pytest.fixture(scope="module")
+def scene_run(tmp_path_factory):
+    """The constriction scene's quick form to 0.5 s with its refinement triple."""
+    out = tmp_path_factory.mktemp("scene") / "run"
+    assert main(["run", "constriction-upper", "--quick", "--set", "time.t_end=0.5",
+                 "--set", "time.output_times=[0.25,0.5]", "--set", "time.figure_time=0.5",
+                 "--out", str(out), "--convergence", "--quiet"]) == 0
+    return out
+
+
+def _perturbed_copy(src, dst, field, factor, node):
+    m = meshio.read(src)
+    m.point_data[field] = m.point_data[field].copy()
+    m.point_data[field][node] *= factor
+    meshio.write(dst, m)
+    return m.points[node]
+
+
+def test_compare_against_our_scene_run(scene_run, tmp_path, capsys):
+    """Our own fields agree with themselves at --tol 0 (the band's round-off term covers
+    the interpolation at our nodes); the same file with one value of rho0^f raised by 1 %
+    disagrees and the report says where; a time we did not output and a directory that is
+    not a run are bad input, named."""
+    assert main(["compare", str(scene_run / "fields.pvd"), "--against", f"scene:{scene_run}",
+                 "--json", str(tmp_path / "same.json")]) == 0
+    same = json.loads((tmp_path / "same.json").read_text())
+    assert same["agrees"] and {"displacement", "rho0_f", "p"} <= set(same["fields"])
+    node = 7
+    where = _perturbed_copy(scene_run / "fields_0001.vtu", tmp_path / "theirs.vtu", "rho0_f",
+                            1.01, node)
+    assert main(["compare", str(tmp_path / "theirs.vtu"), "--time", "0.5", "--against",
+                 f"scene:{scene_run}", "--field", "rho0_f=rho0_f:kg/m^3",
+                 "--json", str(tmp_path / "off.json")]) == 1
+    off = json.loads((tmp_path / "off.json").read_text())["fields"]["rho0_f"]
+    assert off["max"] == pytest.approx(0.01 * 500.0, rel=0.02)       # 1 % of ~500 kg/m^3
+    assert np.allclose(off["where_max"][:2], where[:2])
+    capsys.readouterr()
+    assert main(["compare", str(tmp_path / "theirs.vtu"), "--time", "0.3", "--against",
+                 f"scene:{scene_run}"]) == 2
+    assert "no output at t = 0.3 s (ours: 0.25, 0.5 s)" in capsys.readouterr().err
+    assert main(["compare", str(tmp_path / "theirs.vtu"), "--time", "0.5", "--against",
+                 f"scene:{tmp_path}"]) == 2
+    assert "not a scene run directory" in capsys.readouterr().err
+
+
+def test_scene_band_comes_from_the_refinement_triple(scene_run):
+    """Where the triple converges (the displacement) the band is the GCI estimate of the
+    run's error, larger than the x2 level's difference from it; without a triple the band
+    is only the round-off term."""
+    ref = cmp.reference(f"scene:{scene_run}")
+    run = cmp._SceneRun(scene_run)
+    fine = cmp._SceneRun(scene_run / "levels" / "x2")
+    d = max(float(np.max(np.abs(fine.interpolate("displacement", run.mesh.p, t).T
+                                - run.at_time(t)["displacement"]))) for t in (0.25, 0.5))
+    assert ref.band["displacement"] > d > 1e-3 * ref.band["displacement"]
+    bare = scene_run.parent / "bare"
+    bare.mkdir()
+    for f in ("summary.json", "fields.pvd", "fields_0000.vtu", "fields_0001.vtu"):
+        (bare / f).write_bytes((scene_run / f).read_bytes())
+    ref0 = cmp.reference(f"scene:{bare}")
+    assert ref0.band["displacement"] < 1e-12 and "no refinement triple" in ref0.note
