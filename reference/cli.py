@@ -9,7 +9,7 @@
     growthref crosscheck fipy [--quick] [--json PATH|-] [--plot PATH]
     growthref run --list                the scenes: the paper's examples and checks of the laws
     growthref run NAME|FILE.toml [--set GROUP.KEY=VALUE ...] [--quick] [--out DIR]
-                  [--resume DIR] [--convergence] [--quiet]
+                  [--resume DIR] [--convergence [--workers N | --scheduler ADDR]] [--quiet]
     growthref run uniaxial [--quick] [--json PATH|-] [--csv PATH] [--plot PATH] [--quiet]
     growthref run confined-compression [--quick] --out DIR
     growthref reference --list | NAME [--json PATH|-]
@@ -18,7 +18,7 @@
     growthref mms export --list | STUDY [--format json|python|c] --out DIR
                                         a study's manufactured problem, for other codes
     growthref mutants --list | [--quick | --studies-only] [--only NAME ...] [--json PATH]
-                  [--quiet]
+                  [--quiet] [--workers N | --scheduler ADDR]
                                         the mutation catalogue and its kill score
 
 Exit codes: 0 success; 1 a study, scene or cross-check ran and failed its criteria;
@@ -272,6 +272,16 @@ def _converge_all(args: argparse.Namespace, studies: dict) -> int:
     return EXIT_OK if out["passed"] else EXIT_FAILED
 
 
+def _check_dask_options(args: argparse.Namespace, needs: str, given: bool) -> None:
+    """--workers / --scheduler only where the command runs independent tasks."""
+    if getattr(args, "workers", None) is None and getattr(args, "scheduler", None) is None:
+        return
+    if not given:
+        raise UsageError(f"--workers/--scheduler run independent tasks: use them with {needs}")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers {args.workers}: expected >= 1")
+
+
 def _cmd_converge(args: argparse.Namespace) -> int:
     from verification.convergence import load_studies
 
@@ -395,12 +405,15 @@ def _run_scene_file(args: argparse.Namespace) -> int:
     if args.resume and not os.path.isdir(out):
         raise UsageError(f"--resume {out}: no such directory")
     check_output_dir(out, "--resume" if args.resume else "--out")
+    _check_dask_options(args, "--convergence", args.convergence)
     try:
         s = run_scene(scene, out, resume=bool(args.resume), progress=not args.quiet)
         if args.convergence:
             from verification.paper_scenes.bands import add_bands
 
-            s = add_bands(scene, out, s, progress=not args.quiet)
+            s = add_bands(scene, out, s, progress=not args.quiet and args.workers is None
+                          and args.scheduler is None,
+                          scheduler=args.scheduler, workers=args.workers)
     except SceneDirectoryError as exc:
         raise UsageError(str(exc)) from None
     except SceneRunError as exc:
@@ -547,8 +560,10 @@ def _cmd_mutants(args: argparse.Namespace) -> int:
         if args.quick and args.studies_only:
             raise UsageError("--quick (the mapped tests only) and --studies-only exclude "
                              "each other")
+        _check_dask_options(args, "mutants", True)
         out = run_catalogue(args.only, quick=args.quick, progress=progress,
-                            studies_only=args.studies_only)
+                            studies_only=args.studies_only, scheduler=args.scheduler,
+                            workers=args.workers)
     finally:
         progress.close()
     sc = out["score"]
@@ -627,6 +642,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR",
                    help="the output directory (scene files: default out/NAME/)")
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="with --convergence: the two refined levels on N local dask workers")
+    p.add_argument("--scheduler", metavar="local|tcp://HOST:PORT",
+                   help="with --convergence: the refined levels on this dask scheduler")
     p.set_defaults(func=_cmd_run)
 
     p = sub.add_parser("compare", help="hold another code's output against ours")
@@ -665,6 +684,10 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help="no progress on standard error")
     p.add_argument("--studies-only", action="store_true",
                    help="the quick forms of each mutant's studies alone (which studies see it)")
+    p.add_argument("--workers", type=int, metavar="N",
+                   help="the mutants as tasks on N local dask workers")
+    p.add_argument("--scheduler", metavar="local|tcp://HOST:PORT",
+                   help="the mutants as tasks on this dask scheduler")
     p.set_defaults(func=_cmd_mutants)
     return parser
 

@@ -122,7 +122,7 @@ def test_cli_runs_one_mutant_and_writes_json(tmp_path, monkeypatch, capsys):
 @pytest.mark.parametrize("quiet", [False, True])
 def test_cli_mutants_progress_on_stderr_and_quiet(monkeypatch, capsys, quiet):
     """Each mutant's row goes to standard error as it completes; --quiet: nothing there."""
-    def fake_catalogue(only, *, quick, progress, studies_only=False):
+    def fake_catalogue(only, *, quick, progress, studies_only=False, **dask):
         rec = {"name": MUTANT, "layer": "time", "killed": True, "equivalent": False,
                "killed_by": PINNING_TEST, "outcome": "killed", "wall_s": 0.0,
                "studies_seeing": None, "studies": []}

@@ -82,6 +82,7 @@ def _first_failure_message(junit: str) -> str:
             node = case.find(tag)
             if node is not None:
                 msg = node.get("message") or (node.text or "").strip().splitlines()[-1:][0]
+                msg = re.sub(r" at 0x[0-9a-fA-F]+", "", msg)     # object addresses vary
                 return " ".join(msg.split())[:400]
     return ""
 
@@ -226,11 +227,23 @@ def score(records: list[dict]) -> dict:
             "errors": errors, "equivalent": sum(r["equivalent"] for r in records)}
 
 
+def record_by_name(name: str, all_studies: list[str], quick: bool, root: str,
+                   test_timeout: float, studies_only: bool) -> dict:
+    """:func:`mutant_record` of the catalogue's mutant ``name`` (a dask task: the mutant's
+    patch functions are looked up where it runs, not shipped)."""
+    return mutant_record(by_name()[name], all_studies, quick=quick, root=Path(root),
+                         test_timeout=test_timeout, studies_only=studies_only)
+
+
 def run_catalogue(only: Iterable[str] | None = None, *, quick: bool = False,
                   progress: Callable[[str], None] | None = None,
-                  test_timeout: float = TEST_TIMEOUT, studies_only: bool = False) -> dict:
+                  test_timeout: float = TEST_TIMEOUT, studies_only: bool = False,
+                  scheduler: str | None = None, workers: int | None = None) -> dict:
     """Run the catalogue (or the mutants ``only``); the JSON record of ``--json``.
-    ``studies_only``: each mutant against the quick forms of its studies alone."""
+    ``studies_only``: each mutant against the quick forms of its studies alone.
+    ``scheduler`` / ``workers``: each mutant a task on dask.distributed
+    (``verification.distributed.client_for``); every mutant still runs its tests and
+    studies in fresh subprocesses, so the records are those of a serial run."""
     if quick and studies_only:
         raise ValueError("quick (tests only) and studies_only exclude each other")
     from verification.provenance import provenance, running_revision
@@ -244,13 +257,27 @@ def run_catalogue(only: Iterable[str] | None = None, *, quick: bool = False,
     root = repository_root()
     all_studies = [] if quick else study_names()
     t0 = time.perf_counter()
-    records = []
-    for i, name in enumerate(names, 1):
-        rec = mutant_record(table[name], all_studies, quick=quick, root=root,
-                            test_timeout=test_timeout, studies_only=studies_only)
-        records.append(rec)
-        if progress:
-            progress(format_row(rec, f"[{i}/{len(names)}] "))
+    from verification.distributed import client_for
+
+    args = (all_studies, quick, str(root), test_timeout, studies_only)
+    by = {}
+    with client_for(scheduler, workers) as client:
+        if client is None:
+            for i, name in enumerate(names, 1):
+                by[name] = mutant_record(table[name], all_studies, quick=quick, root=root,
+                                         test_timeout=test_timeout, studies_only=studies_only)
+                if progress:
+                    progress(format_row(by[name], f"[{i}/{len(names)}] "))
+        else:
+            from distributed import as_completed
+
+            futures = {client.submit(record_by_name, n, *args, key=f"mutant-{n}",
+                                     pure=False): n for n in names}
+            for i, fut in enumerate(as_completed(futures), 1):
+                by[futures[fut]] = fut.result()
+                if progress:
+                    progress(format_row(by[futures[fut]], f"[{i}/{len(names)}] "))
+    records = [by[n] for n in names]
     if not only:
         records += equivalent_records()
     return {"mutants": records, "score": score(records), "wall_s": time.perf_counter() - t0,

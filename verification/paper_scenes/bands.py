@@ -72,15 +72,29 @@ def refinement(scene) -> dict[str, str]:
     return dict(getattr(KINDS[scene.kind], "REFINE", {}))
 
 
-def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False) -> dict:
-    """Bands of every scalar headline of ``base_summary`` (the run of ``scene`` itself)."""
+def run_level(path: str, quick: bool, overrides: dict, out: str,
+              progress: bool = False) -> dict:
+    """One level of a triple: the scene file ``path`` with ``overrides``, run (or reused)
+    in ``out``; its headline (a dask task, and the serial path)."""
     from verification.paper_scenes import load_scene
+
+    lv = load_scene(path, quick=quick, overrides=overrides)
+    return run_or_reuse(lv, Path(out), progress=progress)["headline"]
+
+
+def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False,
+                scheduler: str | None = None, workers: int | None = None) -> dict:
+    """Bands of every scalar headline of ``base_summary`` (the run of ``scene`` itself).
+    ``scheduler`` / ``workers``: the two levels as tasks on dask.distributed
+    (``verification.distributed.client_for``: "local" or an address), else one after
+    the other here; the levels are the same runs either way."""
+    from verification.distributed import client_for
 
     refine = refinement(scene)
     if not refine or "headline" not in base_summary:
         raise ValueError(f"scene {scene.name} declares no refinement parameters or has no "
                          f"headline quantities to refine")
-    heads, counts = [], {k: [] for k in refine}
+    jobs, counts = [], {k: [] for k in refine}
     for tag, f in LEVELS:
         over = dict(scene.overrides)
         for k, how in refine.items():
@@ -88,9 +102,13 @@ def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False) -
             n = max(1, int(round(v * f))) if how == "count" else v / f
             over[f"mesh.{k}"] = n
             counts[k].append(n)
-        lv = load_scene(scene.path, quick=scene.quick, overrides=over)
-        heads.append(flat_scalars(run_or_reuse(lv, Path(out_dir) / "levels" / tag,
-                                               progress=progress)["headline"]))
+        jobs.append((str(scene.path), scene.quick, over, str(Path(out_dir) / "levels" / tag)))
+    with client_for(scheduler, workers) as client:
+        if client is None:
+            raw = [run_level(*job, progress=progress) for job in jobs]
+        else:
+            raw = client.gather([client.submit(run_level, *job, pure=False) for job in jobs])
+    heads = [flat_scalars(h) for h in raw]
     base = flat_scalars(base_summary["headline"])
     for k in refine:
         counts[k].insert(1, scene.value("mesh", k))
@@ -99,10 +117,12 @@ def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False) -
         if k in heads[0] and k in heads[1]}}
 
 
-def add_bands(scene, out_dir, summary: dict, *, progress: bool = False) -> dict:
+def add_bands(scene, out_dir, summary: dict, *, progress: bool = False,
+              scheduler: str | None = None, workers: int | None = None) -> dict:
     """Run the triple and write the bands into ``out_dir/summary.json`` (``"bands"``)."""
     from verification.convergence import write_json_atomic
 
-    summary["bands"] = convergence(scene, out_dir, summary, progress=progress)
+    summary["bands"] = convergence(scene, out_dir, summary, progress=progress,
+                                   scheduler=scheduler, workers=workers)
     write_json_atomic(str(Path(out_dir) / "summary.json"), summary)
     return summary
