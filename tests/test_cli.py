@@ -27,6 +27,27 @@ def test_converge_list(capsys):
     assert capsys.readouterr().out.strip(), "no studies registered"
 
 
+def test_converge_list_gives_each_study_its_measured_run_time(capsys):
+    """Every registered study has a measured quick wall time in
+    verification/data/study_times.json (a new study without one fails here), and the list
+    prints it and the full form's (or '?' where the full form was not timed) in the
+    study's row."""
+    from verification.convergence import load_studies
+    from verification.study_times import format_time, load_times
+
+    times = load_times()
+    names = list(load_studies())
+    missing = [n for n in names if "quick_s" not in times.get(n, {})]
+    assert not missing, f"no measured time for {missing}: python -m verification.study_times"
+    assert main(["converge", "--list"]) == 0
+    rows = {line.split()[0]: line for line in capsys.readouterr().out.splitlines()[1:]}
+    for n in names:
+        assert format_time(times[n]["quick_s"]) in rows[n]
+        assert format_time(times[n].get("full_s")) in rows[n]
+    assert format_time(None) == "?" and format_time(0.42) == "0.4 s"
+    assert format_time(300.0) == "5.0 min" and format_time(9000.0) == "2.5 h"
+
+
 def test_unknown_study_is_a_clear_error(capsys):
     assert main(["converge", "no-such-study"]) == 2
     assert "unknown study 'no-such-study'" in capsys.readouterr().err
@@ -256,3 +277,54 @@ def test_run_scene_convergence_adds_a_band_per_headline(tmp_path, capsys):
     assert b["converging"] and b["order"] > 0
     assert b["band"] < 1e-2 * abs(b["values"][2])
     assert (out / "levels" / "x2" / "summary.json").exists()
+
+
+def _readme_section(heading: str) -> str:
+    from pathlib import Path
+
+    text = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    section = text[text.index(f"\n## {heading}\n"):]
+    return section[:section.find("\n## ", 1)]
+
+
+def test_readme_states_the_exit_codes(monkeypatch, capsys):
+    """README.md's exit-code table is the code's: the codes of reference.cli and 130 for an
+    interrupted run (checked by interrupting one), each with its meaning; and its command
+    block shows every subcommand of the parser with every option."""
+    import argparse
+    import re
+
+    import reference.cli as cli
+
+    section = _readme_section("Command line")
+    table = section[section.index("Exit codes:"):]
+    rows = dict(re.findall(r"^\| (\d+) \| (.+) \|$", table, re.MULTILINE))
+    assert {EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_RUNTIME} == {0, 1, 2, 3}
+    assert set(map(int, rows)) == {EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_RUNTIME, 130}
+    for code, word in ((EXIT_OK, "success"), (EXIT_FAILED, "failed"), (EXIT_USAGE, "usage"),
+                       (EXIT_RUNTIME, "runtime"), (130, "interrupted")):
+        assert word in rows[str(code)].lower(), (code, rows[str(code)])
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+    monkeypatch.setattr(cli, "_cmd_equations", interrupted)
+    assert main(["equations"]) == 130
+    assert "interrupted" in capsys.readouterr().err
+
+    block = section[section.index("```text\n") + 8:]
+    lines = block[:block.index("```")].splitlines()
+    parser = cli._parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    top = [o for a in parser._actions for o in a.option_strings if o not in ("-h", "--help")]
+    missing = [o for o in top if not any(ln.startswith(f"growthref {o}") for ln in lines)]
+    for name, p in sub.choices.items():
+        mine = [ln for ln in lines if ln.startswith(f"growthref {name} ") or
+                ln == f"growthref {name}" or ln.startswith(f"growthref {name}  ")]
+        if not mine:
+            missing.append(name)
+            continue
+        for a in p._actions:
+            shown = [o for o in a.option_strings if o not in ("-h", "--help")]
+            shown += list(a.choices or ()) if not a.option_strings else []
+            missing += [f"{name} {o}" for o in shown if not any(o in ln for ln in mine)]
+    assert not missing, f"README.md's command block lacks {missing}"
