@@ -53,19 +53,11 @@ def cofactor_and_det(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def inv(A: np.ndarray) -> np.ndarray:
-    """A^-1; for (..., 3, 3) by cofactors, A^-1 = cof(A)^T / det A (5-10x faster than
-    ``np.linalg.inv`` on batches of 3 x 3, equal to it to round-off for the well
-    conditioned tensors of admissible states). A singular 3 x 3 raises
-    ``numpy.linalg.LinAlgError`` naming its batch index, as ``np.linalg.inv`` would."""
-    A = np.asarray(A, dtype=float)
-    if A.shape[-2:] != (3, 3):
-        return np.linalg.inv(A)
-    cof, d = cofactor_and_det(A)
-    zero = d == 0.0
-    if np.any(zero):
-        where = tuple(int(k) for k in np.argwhere(zero)[0]) if d.ndim else ()
-        raise np.linalg.LinAlgError(f"Singular matrix at batch index {where}")
-    return np.swapaxes(cof, -1, -2) / d[..., None, None]
+    """A^-1 (``np.linalg.inv``: LAPACK with pivoting). The closed form of
+    :func:`cofactor_and_det` is 10x faster on batches of 3 x 3 but rounds differently, and
+    the stored reference results (``verification/data``) reproduce bit for bit only with
+    the same arithmetic: the stress and the fluid keep this one."""
+    return np.linalg.inv(A)
 
 
 def sym(A: np.ndarray) -> np.ndarray:

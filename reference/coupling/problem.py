@@ -770,7 +770,11 @@ class CoupledProblem:
         """{name: R_name} for the blocks asked for (all by default), Dirichlet rows
         k_b (x_d - g_d(t)). Raises :class:`CoupledStateError` on an inadmissible state."""
         blocks = tuple(blocks or self.names)
-        out = self._assembled(x, ctx, blocks)
+        return self._with_rows(self._assembled(x, ctx, blocks), x, ctx, blocks)
+
+    def _with_rows(self, out: dict, x: np.ndarray, ctx: StepContext,
+                   blocks: tuple[str, ...]) -> dict[str, np.ndarray]:
+        """``out`` (assembled residuals) with the Dirichlet and bath rows replaced."""
         parts = self.layout.split(x)
         for b in blocks:
             R = out[b]
@@ -783,7 +787,8 @@ class CoupledProblem:
                                                        - self.bath_values(ctx.t))
         return out
 
-    def residual_scales(self, x: np.ndarray, ctx: StepContext, K=None) -> dict[str, float]:
+    def residual_scales(self, x: np.ndarray, ctx: StepContext, K=None,
+                        residual_out: dict | None = None) -> dict[str, float]:
         """A force scale per block at state ``x``: the sum of the norms of the terms whose
         difference is the residual (u: int S : B, body force and loads; rho0_f: storage,
         sources and flux terms; p: int p w and int p^ w) over the free rows, plus
@@ -792,8 +797,12 @@ class CoupledProblem:
         residual of a change of the unknown by its resolution c_b (:attr:`resolution`),
         so that a block at rest (p = 0 before any load) is not measured against zero.
         ``K``: the full Jacobian at x if already assembled (its diagonal blocks are the
-        ones the floors need; otherwise each is assembled)."""
+        ones the floors need; otherwise each is assembled). ``residual_out``: a dict that
+        receives :meth:`residual` at x from the same pass over the elements."""
         R, T = self._assembled(x, ctx, self.names, with_terms=True)
+        if residual_out is not None:
+            residual_out.update(self._with_rows({b: R[b].copy() for b in self.names}, x, ctx,
+                                                tuple(self.names)))
         parts = self.layout.split(x)
         out = {}
         for b in self.names:

@@ -209,6 +209,7 @@ class _Step:
     solve: Callable
     K0: object                 # the full Jacobian at x0
     x0: np.ndarray
+    R0: dict | None = None     # the residual at x0
 
     def inner(self, names, factor: float) -> BlockTest:
         """The norm an inner Newton solve of the blocks ``names`` stops at (<= 1): each of
@@ -231,13 +232,14 @@ class _Step:
 def _start(problem, x0, ctx, linear_solver, rtol, atol) -> _Step:
     problem.check_rigid_motions()            # a free rigid motion: a singular tangent
     K0 = problem.jacobian(x0, ctx)
-    scales = problem.residual_scales(x0, ctx, K=K0)          # its floors from K0's blocks
+    R0: dict = {}                                # R(x0), from the scales' pass
+    scales = problem.residual_scales(x0, ctx, K=K0, residual_out=R0)  # floors from K0
     norm = CoupledNorm(problem, scales)
     solve = get_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
     floor = round_off_floor(problem, x0, ctx, norm, K0)
-    r0 = norm(problem.residual(x0, ctx))
+    r0 = norm(R0)
     tau = {b: max(rtol * r0, atol, floor[b]) for b in problem.names}
-    return _Step(norm, r0, tau, floor, solve, K0, x0.copy())
+    return _Step(norm, r0, tau, floor, solve, K0, x0.copy(), R0)
 
 
 def _block_solve(problem, x, ctx, names, norm, *, max_iter, linear_solve,
@@ -435,6 +437,10 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
 
     def evaluate(x):
         """(R as a dict, ||R||_tau), or (None, inf) on an inadmissible state."""
+        if st.R0 is not None and x is x0:           # computed by _start
+            R = {b: v.copy() for b, v in st.R0.items()}
+            w = test(R)
+            return (R, w) if np.isfinite(w) else (None, np.inf)
         try:
             R = problem.residual(x, ctx)
         except (ValueError, FloatingPointError):
@@ -447,8 +453,8 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
         rec.blocks = st.norm.blocks(R)
         rec.wall.append(time.perf_counter() - t0)
 
+    R, w = evaluate(x0)
     x = x0.copy()
-    R, w = evaluate(x)
     if R is None:
         rec.x = None
         return rec

@@ -16,6 +16,10 @@ from verification.paper_scenes.bands import flat_scalars
 # deterministic runs (SuperLU): equal on the machine that stored them; the margin is for
 # another BLAS build's round-off amplified by the Newton tolerance (1e-10 relative)
 RTOL = 1e-6
+# lengths are also compared to 1e-12 m absolute (1e-7 of the constriction's top-face rise,
+# ~1e-5 m): a quantity that is zero by the model (the lower bound's relaxation after the
+# ramp, (equalpr)) is stored as round-off, ~2e-16 m, whose relative change means nothing
+ABS_TOL_M = 1e-12
 
 
 def test_list_and_show(tmp_path, capsys):
@@ -40,7 +44,8 @@ def test_the_coarse_level_of_a_scene_is_reproduced(name, tmp_path):
                                          "mesh.n_z": levels["n_z"][0]})
     fresh = flat_scalars(run_scene(coarse, tmp_path, progress=False)["headline"])
     bad = [k for k, b in bands.items() if k in fresh
-           and not math.isclose(b["values"][0], fresh[k], rel_tol=RTOL, abs_tol=1e-300)]
+           and not math.isclose(b["values"][0], fresh[k], rel_tol=RTOL,
+                                abs_tol=ABS_TOL_M if k.endswith("_m") else 1e-300)]
     assert bad == [] and len(set(bands) & set(fresh)) > 10
 
 
