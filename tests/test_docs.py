@@ -131,6 +131,12 @@ PROCESS_WORDING = [
     (re.compile(r"shared/(design|paper)/"), "a note or file outside the repository"),
     (re.compile(r"/work/"), "an absolute path outside the repository"),
     (re.compile(r"(?i)could not be read in full"), "what a person could not read"),
+    (re.compile(r"(?i)\bscenes\.md\b|\bmeasured-facts\b"),
+     "a design note outside the repository (state what it said, or cite a register entry "
+     "or a file of docs/)"),
+    (re.compile(r"(?<![\w/.-])verification\.md\b"),
+     "a design note outside the repository (docs/verification.md is the project's)"),
+    (re.compile(r"(?i)\baudit items?\b"), "an item of a review of the work"),
 ]
 # words of the code, removed from a line before it is checked: 'helpers' as scikit-fem's
 # module, in section comments and for small functions
@@ -171,7 +177,12 @@ def test_docs_speak_of_the_project_only():
     "left to the owner of item 14", "the brief stated the sign",
     "the transport half's statement", "from `shared/design/verification.md`",
     "the paper (`shared/paper/x.tex`)", 'PAPER = Path("/work/shared/paper/x.tex")',
-    "the original paper could not be read in full here"])
+    "the original paper could not be read in full here",
+    'source = "choice: scenes.md 2.5, 1e-10 of the step\'s first residual"',
+    "the range agrees with the oracle (scenes.md 3.5)", "(register N2, Scenes.md N2)",
+    "tolerance can skip solves: measured-facts.md", "makes the scheme inexact, measured-facts",
+    "Regimes (verification.md): diffusive", "# ------------------- audit item 10",
+    "borderline: Audit items 12 and 14"])
 def test_the_wording_check_flags_process_words(tmp_path, line):
     hits = process_wording(tmp_path / "x.md", f"text\n{line}\n")
     assert hits and hits[0].startswith(f"{tmp_path / 'x.md'}:2: "), hits
@@ -181,7 +192,9 @@ def test_the_wording_check_flags_process_words(tmp_path, line):
     "from skfem.helpers import dot, grad", "# ----------------------------- validation helpers",
     '"""Small tensor helpers over batches."""', "The blocks of the transport half of a split",
     "owner: Any = importlib.import_module(name)", "the paper's label `(wlcmeq)`",
-    "docs/interpretation.md"])
+    "docs/interpretation.md", "see docs/verification.md for the records",
+    "[docs/verification.md](docs/verification.md)", "note N2 of docs/paper-vs-ours.md",
+    "def test_every_audit_item_has_an_entry():", "the initial audit of the paper"])
 def test_the_wording_check_passes_words_of_the_code(tmp_path, line):
     assert process_wording(tmp_path / "x.py", line) == []
 

@@ -348,9 +348,40 @@ def main(argv=None) -> int:
         payload["provenance"] = provenance(
             benchmark="bench_coupled", n_r=args.n_r, n_z=args.n_z, repeat=args.repeat,
             cavitation=args.cavitation, linear_solver=args.linear_solver, size=args.size,
-            mesh_study=args.mesh_study, step=[0.5, 0.6])
+            mesh_study=args.mesh_study, step=[0.5, 0.6], **bench_record(args))
         write_json_atomic(args.json, _finite(payload))
     return 0
+
+
+def bench_record(args) -> dict:
+    """The benchmark's parameters, mesh and solver settings, for its provenance."""
+    from reference.coupling.solvers import accelerated, monolithic, staggered
+    from verification.provenance import settings_of
+
+    problem = settings_of(constriction_problem)
+    problem.pop("extra_blocks", None)
+    problem.update(cavitation=bool(args.cavitation), faces=["top", "lateral"],
+                   bath="current (upper bound), reference (lower bound)")
+    common = {"linear_solver": args.linear_solver}
+    solver = {"staggered": settings_of(staggered, max_passes=args.max_passes, **common),
+              "monolithic": settings_of(monolithic, **common),
+              "accelerated": settings_of(accelerated, max_passes=args.max_passes, **common),
+              "variants": {k: {"solver": v[0], **v[1]} for k, v in VARIANTS.items()},
+              "state": "five monolithic BE steps of 0.1 s from rest to t = 0.5 s",
+              "timing": f"median of {args.repeat} interleaved runs (variants: one run)"}
+    if args.size == "large":
+        mesh = {"mesh": "cylinder_mesh(n_radial=8, n_axial=20): 3840 hexahedra, Q1",
+                "coupled": "constriction_problem_3d(n_radial=8, n_axial=20)"}
+    elif args.mesh_study:
+        mesh = {"n_r": [3, 6, 12, 24], "n_z": "4 n_r", "D_f_factors": [1, 10, 100, 1000],
+                "order": 1, "formulation": "fbar"}
+    else:
+        mesh = {"kind": "axisymmetric upper half [0, R0] x [H/2, H], quadrilaterals",
+                "n_r": args.n_r, "n_z": args.n_z, "order": 1, "formulation": "fbar",
+                "step_s": [0.5, 0.6], "dt_s": 0.1, "scheme": "be"}
+    return {"parameters": {"problem": "verification.constriction.constriction_problem",
+                           **problem, "fluid": ["upper (strong)", "lower (weak)"]},
+            "mesh": mesh, "solver": solver}
 
 
 def _finite(obj):

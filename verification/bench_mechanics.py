@@ -360,14 +360,48 @@ def run(*, full: bool = False, repeats: int = 3) -> dict:
         rows.append(bench_mesh(f"cylinder-L{lev}", mesh, "3d", 1,
                                repeats=repeats if lev <= 2 else 1, solvers=solvers))
         print(_row_text(rows[-1]), flush=True)
-    for nr, nz in ((8, 96), (16, 192), (32, 384)):
+    for nr, nz in AXISYMMETRIC_MESHES:
         for order in (1, 2):
             rows.append(bench_mesh(f"axisym-{nr}x{nz}", axisymmetric_mesh(nr, nz), "axisymmetric",
                                    order, repeats=repeats, solvers=_table_solvers()))
             print(_row_text(rows[-1]), flush=True)
     return {"benchmark": "mechanics", "rows": rows,
             "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, full=full,
-                                     repeats=repeats)}
+                                     repeats=repeats, **bench_record(full))}
+
+
+AXISYMMETRIC_MESHES = ((8, 96), (16, 192), (32, 384))
+
+
+def bench_record(full: bool) -> dict:
+    """The benchmark's model, meshes and solver settings, for its provenance."""
+    from reference.fem.linsolve import AMGSolver
+    from reference.mechanics.solver import MechanicsSolver
+    from verification.provenance import settings_of
+
+    return {
+        "model": {"collagen": "WLCCollagen() (Table parameters)", "fluid": "upper",
+                  "kappa_f": TENDON.kappa_f, "cavitation": True, "formulation": "fbar",
+                  "concentrations": "rho0_c = rho0_c_ini = rho0_f = rho0_f_sat = 500 kg/m^3",
+                  "state": "uniaxial stretch 1.1, lateral 0.96, plus a bending perturbation "
+                           "1e-3 R sin(pi Z / L)",
+                  "boundary": "u_z = 0 at Z = 0, u_z = 0.1 L at Z = L, symmetry planes"},
+        "mesh": {"table": {"cylinder_levels": [0, 1, 2, 3] if full else [0, 1, 2],
+                           "cylinder_order": 1,
+                           "axisymmetric": [f"axisymmetric_mesh({a}, {b})"
+                                            for a, b in AXISYMMETRIC_MESHES],
+                           "axisymmetric_orders": [1, 2]},
+                 "newton_iteration": "cylinder_mesh(n_radial=8, n_axial=20): 3840 "
+                                     "hexahedra, Q1", "load_steps": "the same mesh"},
+        "solver": {"linear_solvers": {k: {"solver": v[0], **v[1]}
+                                      for k, v in SOLVER_CONFIGS.items()},
+                   "amg_near_null_space": "3D: rigid-body modes from the coordinates; "
+                                          "axisymmetric: axial translation and breathing",
+                   "amg": settings_of(AMGSolver.__init__),
+                   "direct_accuracy": "each solve's relative residual ||K du + R|| / ||R|| "
+                                      "is recorded with its time",
+                   "load_steps": settings_of(MechanicsSolver.solve, n_steps=2,
+                                             linear_solve="each default solver")}}
 
 
 def _table_solvers() -> tuple[str, ...]:
@@ -403,7 +437,7 @@ def main(json_path: str = "bench_mechanics.json", *, full: bool = False,
     if newton_only:
         result = {"benchmark": "mechanics", "rows": [],
                   "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, full=full,
-                                           repeats=repeats)}
+                                           repeats=repeats, **bench_record(full))}
     else:
         print(HEADER)
         result = run(full=full, repeats=repeats)

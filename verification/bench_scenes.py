@@ -9,6 +9,9 @@ residual evaluations, Jacobian assemblies, linear solves and the rest (file outp
 kinematics for the records, Python), measured by timing wrappers on the problem's
 ``residual``/``jacobian`` and on the linear solver.
 
+The JSON's provenance holds each timed scene as resolved (every value with its unit and
+source), its mesh and its solver settings, and the fields-saving problem's.
+
 Fields saving: the constriction (upper bound, the scene's mesh and steps to t = 2 s)
 solved with the blocks it needs (u, rho0^f, p) and with the solute and the collagen
 carried as well (``constriction_problem(extra_blocks=...)``: zero solute, collagen
@@ -49,9 +52,13 @@ def time_scene(name: str) -> dict:
     scene = load_scene(name)
     timer = _Timer()
     real_kind_for = runner.kind_for
+    record = {}
 
     def kind_for(sc):
         kind = real_kind_for(sc)
+        # what the run solves, before the linear solver is wrapped in a timer
+        record.update(mesh=kind.mesh_record(),
+                      solver={"method": kind.solver, **runner._plain(kind.options)})
         pb = getattr(kind, "problem", None)
         if pb is not None:
             pb.residual = timer.wrap("residual", pb.residual)
@@ -71,10 +78,33 @@ def time_scene(name: str) -> dict:
     its = [r["iterations"] for r in steps]
     split = dict(timer.t)
     split["other"] = wall - sum(split.values())
-    return {"scene": name, "wall_s": wall, "steps": len(steps),
+    return {"scene": name, "parameters": scene.as_dict(), "mesh": record.get("mesh"),
+            "solver": record.get("solver"), "wall_s": wall, "steps": len(steps),
             "iterations_per_step_median": float(np.median(its)) if its else None,
             "iterations_per_step_max": int(max(its)) if its else None,
             "cuts": int(sum(r.get("cuts", 0) for r in steps)), "split_s": split}
+
+
+MAX_CUTS = 4        # dt cuts per step in the fields-saving march (march's default)
+
+
+def fields_saving_record(t_end: float, dt: float) -> dict:
+    """The fields-saving comparison's problem, mesh and solver, for the records."""
+    from reference.coupling.solvers import monolithic
+    from verification.constriction import constriction_problem
+    from verification.provenance import settings_of
+
+    problem = settings_of(constriction_problem)
+    problem.pop("extra_blocks", None)
+    problem.update(bath="current (the upper bound's default)", faces=["top", "lateral"])
+    return {"parameters": {"problem": "verification.constriction.constriction_problem "
+                                      "(its defaults)", **problem,
+                           "variants": {"needed (u, rho0_f, p)": [],
+                                        "all (+ rho_s, rho0_c)": ["rho_s", "rho0_c"]}},
+            "mesh": {"n_r": problem["n_r"], "n_z": problem["n_z"], "order": problem["order"],
+                     "t_end_s": t_end, "dt_s": dt, "scheme": "be"},
+            "solver": {"method": "monolithic", **settings_of(monolithic),
+                       "max_cuts": MAX_CUTS}}
 
 
 def fields_saving(repeat: int = 3, t_end: float = 2.0, dt: float = 0.1) -> dict:
@@ -90,7 +120,7 @@ def fields_saving(repeat: int = 3, t_end: float = 2.0, dt: float = 0.1) -> dict:
             pb = constriction_problem(extra_blocks=extra)
             x0 = pb.initial_state(rho0_f=500.0)
             t0 = time.perf_counter()
-            run = march(pb, x0, times, solver="monolithic")
+            run = march(pb, x0, times, solver="monolithic", max_cuts=MAX_CUTS)
             walls[key].append(time.perf_counter() - t0)
             parts = pb.layout.split(run.states[-1])
             states[key] = (parts["u"], parts["rho0_f"], pb.layout.size)
@@ -98,7 +128,8 @@ def fields_saving(repeat: int = 3, t_end: float = 2.0, dt: float = 0.1) -> dict:
     du = float(np.max(np.abs(states[k1][0] - states[k2][0])) / np.max(np.abs(states[k1][0])))
     dr = float(np.max(np.abs(states[k1][1] - states[k2][1])))
     med = {k: statistics.median(v) for k, v in walls.items()}
-    return {"t_end_s": t_end, "dt_s": dt, "unknowns": {k: int(states[k][2]) for k in variants},
+    return {"t_end_s": t_end, "dt_s": dt, **fields_saving_record(t_end, dt),
+            "unknowns": {k: int(states[k][2]) for k in variants},
             "median_wall_s": med, "ratio_all_over_needed": med[k2] / med[k1],
             "max_rel_diff_u": du, "max_abs_diff_rho0_f": dr, "repeat": repeat}
 
@@ -138,8 +169,13 @@ def main(argv=None) -> int:
     if args.json:
         with atomic_path(args.json, suffix=".json") as tmp, open(tmp, "w") as fh:
             json.dump({"scenes": rows, "fields_saving": fs,
-                       "provenance": provenance(script="verification.bench_scenes")}, fh,
-                      indent=1)
+                       "provenance": provenance(
+                           script="verification.bench_scenes", repeat=args.repeat,
+                           parameters={r["scene"]: r["parameters"] for r in rows},
+                           mesh={r["scene"]: r["mesh"] for r in rows},
+                           solver={r["scene"]: r["solver"] for r in rows},
+                           fields_saving={k: fs[k] for k in ("parameters", "mesh",
+                                                             "solver")})}, fh, indent=1)
         print(f"wrote {args.json}")
     return 0
 

@@ -72,7 +72,8 @@ def run_fipy(n: int, D: float, *, scheme: str, exact, forcing):
     f = fipy.CellVariable(mesh=mesh, value=0.0)
     eq = (fipy.TransientTerm() + _convection(fipy, scheme, A)
           == fipy.DiffusionTerm(coeff=D) - fipy.ImplicitSourceTerm(coeff=K) + f)
-    solver = LinearLUSolver(tolerance=1e-14, iterations=10)
+    solver = LinearLUSolver(tolerance=FIPY_SOLVER["tolerance"],
+                            iterations=FIPY_SOLVER["iterations"])
     dt = T_END / n
     for i in range(1, n + 1):
         t = i * dt
@@ -101,8 +102,41 @@ def methods():
     return ours, fipy
 
 
+FIPY_SOLVER = {"class": "fipy.solvers.scipy.LinearLUSolver", "tolerance": 1e-14,
+               "iterations": 10}
+
+
+def bench_levels(quick: bool) -> tuple[int, ...]:
+    return (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128, 256)
+
+
+def bench_record(quick: bool, repeats: int) -> dict:
+    """The benchmark's parameters, meshes and solvers, for its provenance."""
+    levels = list(bench_levels(quick))
+    ours, fipy = methods()
+    return {
+        "parameters": {"equation": "du/dt + a u' - D u'' = -k u + f on (0, 1)",
+                       "exact": "u = exp(-t) (1 + sin(2 pi x) / 2 + x / 4)",
+                       "a": A, "k": K, "T_end": T_END, "D": dict(REGIMES),
+                       "forcing": "from the exact u by sympy; Dirichlet data from it",
+                       "units": "nondimensional"},
+        "mesh": {"levels": levels, "levels_are": "elements (ours) or cells (FiPy) on (0, 1)",
+                 "dt": "T_end / n on level n", "ours": "interval_mesh(n), P1 or P2, "
+                 "quadrature extra 2", "fipy": "Grid1D(nx=n), cell-centred"},
+        "solver": {"ours": {"methods": [m for m, _ in ours],
+                            "nonlinear": "Newton (reference.fem.newton.newton)",
+                            "newton_rtol": so.SoluteProblem.newton_rtol,
+                            "newton_atol": "newton_rtol x || |J| |u| || (scale-aware)",
+                            "linear_solver": "SuperLU, MMD ordering on A^T + A"},
+                   "fipy": {"methods": [m for m, _ in fipy],
+                            "time": "implicit (BE) TransientTerm",
+                            "linear_solver": FIPY_SOLVER}},
+        "timing": {"repeats": repeats, "statistic": "median of the whole solve (set-up, "
+                   "assembly, every step), sympy excluded"}}
+
+
 def run(quick: bool = True, repeats: int | None = None) -> dict:
-    levels = (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128, 256)
+    levels = bench_levels(quick)
     repeats = (1 if quick else 3) if repeats is None else repeats
     ours, fipy = methods()
     curves = []
@@ -166,7 +200,8 @@ def main(json_path: str = "bench_transport.json", plot_path: str = "bench_transp
          quick: bool = False) -> int:
     result = run(quick)
     result["ratios"] = ratios(result)
-    result["provenance"] = provenance(benchmark="bench_transport", quick=quick)
+    result["provenance"] = provenance(benchmark="bench_transport", quick=quick,
+                                      **bench_record(quick, result["repeats"]))
     for c in result["curves"]:
         print(f"{c['regime']:>10} {c['method']:>22}: " + "  ".join(
             f"n={p['n']} e={p['L2']:.2e} t={p['wall_s'] * 1e3:.1f}ms" for p in c["points"]))

@@ -12,6 +12,9 @@
 - :func:`register_study` / :data:`STUDIES`: the registry the CLI lists.
 - :func:`observe_levels`: a callback for each :class:`Level` as a study completes it (the
   CLI's progress); :func:`records_to`: where ``write_json_atomic("-")`` writes.
+- :func:`norm_units`: the unit of each error norm (``StudyResult.units``, the plot's axes);
+  :func:`study_provenance`: the record of a study's parameters, discretisation and solver
+  settings (``StudyResult.provenance``).
 
 Expected orders are data: ``StudyResult.expected_order = {"L2": 2.0, "H1": 1.0}``.
 """
@@ -22,9 +25,12 @@ import contextlib
 import json
 import math
 import os
+import re
 import sys
+import textwrap
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import asdict, dataclass, field
+from fractions import Fraction
 
 import numpy as np
 
@@ -127,6 +133,114 @@ def truncation_caps(derivative_norms: Callable[[float], Mapping[str, float]], *,
     return {k: factor * t_end * dt ** int(order) * v for k, v in peak.items()}
 
 
+# ----------------------------------------------------------------------------- units
+MEASURES = {"1d": ("dx", 1), "axisymmetric": ("r dr dz, per radian", 3), "3d": ("dV", 3)}
+"""The measure of each geometry's norms and its length dimension (axisymmetric: the
+integral over the meridian weighted by R, per radian of the full body)."""
+
+_UNIT_ORDER = ("kg", "Pa", "N", "J", "m", "s")
+_FACTOR = re.compile(r"^([A-Za-z]+)(?:\^\(?(-?\d+(?:/\d+)?)\)?)?$")
+
+
+def _unit_powers(unit: str) -> dict[str, Fraction]:
+    """``"kg/m^3/s"`` -> {kg: 1, m: -3, s: -1}; ``"1"`` and ``"-"`` -> {}."""
+    out: dict[str, Fraction] = {}
+    parts = str(unit).strip().split("/")
+    for i, part in enumerate(parts):
+        for factor in part.split():
+            if factor in ("1", "-"):
+                continue
+            m = _FACTOR.match(factor)
+            if not m:
+                raise ValueError(f"cannot read the unit {unit!r} (factor {factor!r})")
+            p = Fraction(m.group(2) or 1) * (-1 if i else 1)
+            out[m.group(1)] = out.get(m.group(1), Fraction(0)) + p
+    return {k: v for k, v in out.items() if v != 0}
+
+
+def _unit_text(powers: Mapping[str, Fraction]) -> str:
+    """{kg: 1, m: -3, s: -1/2} -> ``"kg/m^3/s^(1/2)"`` (``"1"`` when dimensionless)."""
+    keys = sorted((k for k in powers if powers[k] != 0),
+                  key=lambda k: (_UNIT_ORDER.index(k) if k in _UNIT_ORDER
+                                 else len(_UNIT_ORDER), k))
+
+    def power(k, p):
+        return k if p == 1 else f"{k}^{p}" if p.denominator == 1 else f"{k}^({p})"
+    num = " ".join(power(k, powers[k]) for k in keys if powers[k] > 0)
+    den = "".join(f"/{power(k, -powers[k])}" for k in keys if powers[k] < 0)
+    return (num or "1") + den if (num or den) else "1"
+
+
+def norm_units(field_unit: str, geometry: str, norms, *, length: str = "m",
+               time: str = "s") -> dict[str, str]:
+    """The unit of each error norm of a field of unit ``field_unit`` on ``geometry``, as
+    the integrand's unit times the measure's square root (``"kg/m^3 · m^(1/2)"``).
+
+    ``norms``: names whose last ``_``-separated part says the kind: ``L2``
+    (||e|| = (int e^2 dmu)^(1/2): field x length^(d/2), d the measure's dimension,
+    :data:`MEASURES`), ``H1`` (the seminorm ||grad e||: field/length x length^(d/2)),
+    ``SUPG`` (|||e|||^2 = int D |grad e|^2 + sum tau |a . grad e|^2 + int sigma e^2, D in
+    length^2/time: field/time^(1/2) x length^(d/2)), ``w`` (a weak norm
+    (sum_m (e, phi_m)^2)^(1/2) with dimensionless phi_m: field x length^d), ``max`` (a
+    pointwise maximum: the field's unit). ``field_unit="1"``: a relative error."""
+    if geometry not in MEASURES:
+        raise ValueError(f"geometry must be one of {sorted(MEASURES)}, got {geometry!r}")
+    d = MEASURES[geometry][1]
+    base = _unit_powers(field_unit)
+    kinds = {"L2": ({}, Fraction(d, 2)), "H1": ({length: Fraction(-1)}, Fraction(d, 2)),
+             "SUPG": ({time: Fraction(-1, 2)}, Fraction(d, 2)), "w": ({}, Fraction(d)),
+             "max": ({}, Fraction(0))}
+    out = {}
+    for name in norms:
+        kind = str(name).rsplit("_", 1)[-1]
+        if kind not in kinds:
+            raise ValueError(f"norm {name!r}: its kind {kind!r} is not one of {sorted(kinds)}")
+        change, measure = kinds[kind]
+        integrand = dict(base)
+        for k, v in change.items():
+            integrand[k] = integrand.get(k, Fraction(0)) + v
+        text = field_unit if not change else _unit_text(integrand)
+        if measure:
+            m = _unit_text({length: measure})
+            text = m if text in ("1", "-") else f"{text} · {m}"
+        out[name] = text
+    return out
+
+
+def study_units(geometry: str, fields: Mapping[str, str], norms, *, refine: str = "h",
+                length: str = "m", time: str = "s") -> dict[str, str]:
+    """``StudyResult.units``: the refinement parameter's unit (``h``: length, ``dt``:
+    time), the measure of the integrals (unless every norm is a pointwise ``max``), and
+    each norm's unit (:func:`norm_units`). ``fields`` maps a
+    norm-name prefix to the field's unit (``{"": "kg/m^3"}`` for norms named ``L2``,
+    ``H1``; ``{"u": "m", "p": "Pa"}`` for ``u_L2``, ``p_H1``)."""
+    out = {"h": length, "dt": time}
+    if any(str(n).rsplit("_", 1)[-1] != "max" for n in norms):
+        out["measure"] = MEASURES[geometry][0]
+    for name in norms:
+        prefix = name.rsplit("_", 1)[0] if "_" in name else ""
+        if prefix not in fields:
+            raise ValueError(f"norm {name!r}: no unit given for the field {prefix!r}")
+        out.update(norm_units(fields[prefix], geometry, [name], length=length, time=time))
+    if refine not in ("h", "dt"):
+        raise ValueError(f"refine must be 'h' or 'dt', got {refine!r}")
+    return out
+
+
+def study_provenance(*, parameters: Mapping, discretisation: Mapping, solver: Mapping,
+                     **extra) -> dict:
+    """The provenance of a study (:func:`verification.provenance.provenance`) with the three
+    entries every study records: ``parameters`` (the physical constants of its
+    manufactured problem, SI units), ``discretisation`` (geometry, element order, the
+    levels: elements per direction or time steps, the domain and end time) and ``solver``
+    (the nonlinear and linear solver with their tolerances); ``extra`` as the study
+    likes."""
+    from verification.provenance import provenance
+
+    return provenance(parameters=dict(parameters), discretisation=dict(discretisation),
+                      solver=dict(solver), **extra)
+
+
 @dataclass
 class Level:
     """One refinement level of a study."""
@@ -190,6 +304,7 @@ class StudyResult:
     passed: bool = False
     notes: str = ""
     provenance: dict = field(default_factory=dict)
+    units: dict = field(default_factory=dict)  # "h", "dt", "measure", each norm (study_units)
 
     def __post_init__(self) -> None:
         self.evaluate()
@@ -266,8 +381,28 @@ class StudyResult:
         write_json_atomic(path, self.to_json())
 
     def plot(self, path: str) -> None:
-        """Log-log error against h (or dt) with reference slopes (PNG, PDF or SVG by the
-        extension of ``path``)."""
+        """Save :meth:`figure` (PNG, PDF or SVG by the extension of ``path``)."""
+        import matplotlib.pyplot as plt
+
+        fig = self.figure()
+        try:
+            save_figure_atomic(fig, path)
+        finally:
+            plt.close(fig)
+
+    def unit_of(self, key: str) -> str | None:
+        """The unit of ``key`` (``"h"``, ``"dt"`` or a norm) from :attr:`units`, or None."""
+        u = (self.units or {}).get(key)
+        return str(u) if u else None
+
+    def figure(self):
+        """Log-log error against h (or dt), one curve per norm, with what decides the
+        verdict marked: the expected slope of each asserted norm (dotted, below the data at
+        every level, labelled), the cap on its finest error (a triangle), the levels the
+        order is fitted over (shaded), the tolerance in the legend and PASS / FAIL in the
+        title. Axis labels carry the study's units (:attr:`units`). Artists carry ids
+        (``get_gid``): ``data:NORM``, ``slope:NORM``, ``slope-label:NORM``, ``cap:NORM``,
+        ``fit-window``."""
         import matplotlib
 
         matplotlib.use("Agg")
@@ -275,45 +410,145 @@ class StudyResult:
         import matplotlib.ticker
 
         x = self.sizes()
-        many = len(self.levels[0].errors) > 2        # the legend then goes beside the axes
-        fig, ax = plt.subplots(figsize=(9.5 if many else 7.0, 4.4))
-        for norm in self.levels[0].errors:
+        fine = int(np.argmin(x))
+        norms = list(self.levels[0].errors)
+        fig, ax = plt.subplots(figsize=(10.0 if len(norms) > 2 else 9.0, 5.0))
+        slope_labels = []
+        span = float(x.max() / x.min()) if x.min() > 0 and x.max() > x.min() else 10.0
+        units = {n: self.unit_of(n) for n in norms}
+        several = len(set(units.values())) > 3 and None not in units.values()
+        for i, norm in enumerate(norms):
             e = np.array([lv.errors[norm] for lv in self.levels])
             p_obs = self.observed_order.get(norm, fitted_order(x, e))
+            name = f"{norm} [{_tex(units[norm])}]" if several else norm
             if norm in self.expected_order:
-                p, tol = self.expected_order[norm], self.tolerance.get(norm, np.nan)
+                p, tol = self.expected_order[norm], self.tolerance.get(norm, 0.2)
                 cap = self.finest_cap.get(norm)
-                ok = abs(p_obs - p) <= tol and (cap is None or e[-1] <= cap)
-                label = (f"{norm}: obs. {p_obs:.2f}, expected {p:g} +/- {tol:g}"
-                         + (f", finest <= {cap:.2g}" if cap is not None else "")
-                         + (" (pass)" if ok else " (FAIL)"))
+                ok = norm not in self.failing_norms()
+                label = (f"{name}: fitted {p_obs:.2f}, expected {p:g} +/- {tol:g}"
+                         + (f"; finest {e[fine]:.2g} <= cap {cap:.2g}" if cap is not None
+                            else "") + (" (pass)" if ok else " (FAIL)"))
             else:
-                label = f"{norm}: obs. {p_obs:.2f} (not asserted)"
-            (line,) = ax.loglog(x, e, "o-", label=label)
-            if norm in self.expected_order:
-                # the expected slope beside the data (a third of the finest error below
-                # it), not on top of it; the cap on the finest error as a marker
-                ax.loglog(x, e[-1] / 3.0 * (x / x[-1]) ** p, ":", color=line.get_color(),
-                          lw=1.0)
-                ax.annotate(f"{p:g}", (x[0], e[-1] / 3.0 * (x[0] / x[-1]) ** p),
-                            color=line.get_color(), fontsize=7, ha="left", va="top")
-                if cap is not None:
-                    ax.plot([x[-1]], [cap], "v", color=line.get_color(), ms=5, mfc="none")
-        ax.plot([], [], "k:", lw=1.0, label="expected slope (dotted, labelled), beside the data")
-        ax.plot([], [], "kv", mfc="none", ms=5, label="cap on the finest error")
-        ax.set_xlabel("dt (s)" if self.refine == "dt"
-                      else "h (element size, in the study's length unit)")
+                label = f"{name}: fitted {p_obs:.2f} (reported, not asserted)"
+            # a marker and line style per norm, open and smaller for the later ones, so
+            # that norms with equal errors (H1 and SUPG at D = 1) stay visible
+            (line,) = ax.loglog(x, e, linestyle=_STYLES[i % len(_STYLES)],
+                                marker=_MARKERS[i % len(_MARKERS)], ms=max(7.0 - 0.7 * i, 3.5),
+                                mfc=None if i == 0 else "none", label=label,
+                                gid=f"data:{norm}")
+            if norm not in self.expected_order:
+                continue
+            # the expected slope beside the data: through a third of the smallest
+            # e_i / (x_i / x_fine)^p, so below every level by at least that factor
+            scale = float(np.min(e / (x / x[fine]) ** p)) / 3.0
+            xs = np.array([x.min(), x.max()])
+            ys = scale * (xs / x[fine]) ** p
+            ax.loglog(xs, ys, ":", color=line.get_color(), lw=1.2, gid=f"slope:{norm}")
+            # labelled beyond its coarse end, right of the data (the x axis is extended)
+            slope_labels.append(ax.text(
+                xs[1] * span ** 0.03, ys[1],
+                f"slope {p:g}" + (f" ({norm})" if len(self.expected_order) > 1 else ""),
+                color=line.get_color(), fontsize=7, ha="left", va="center",
+                gid=f"slope-label:{norm}"))
+            if cap is not None and np.isfinite(cap):
+                ax.plot([x[fine]], [cap], "v", color=line.get_color(), ms=max(7.0 - i, 3.0),
+                        mfc="none", gid=f"cap:{norm}")
+        if slope_labels:          # room for the slope labels right of the coarsest level
+            ax.set_xlim(x.min() / span ** 0.06, x.max() * span ** 0.4)
+        # the levels the fitted order uses (the finest three)
+        window = np.sort(x)[:3]
+        ax.axvspan(window[0] / 1.12, window[-1] * 1.12, color="0.5", alpha=0.12, lw=0,
+                   gid="fit-window", label="levels of the fitted order (finest three)")
+        ax.plot([], [], "k:", lw=1.2, label="expected slope (dotted), below the data")
+        ax.plot([], [], "kv", mfc="none", ms=6, label="cap on the finest error")
+        which = "dt" if self.refine == "dt" else "h"
+        what = "time step" if which == "dt" else "element size"
+        ax.set_xlabel(f"{which}, {what} ({_tex(self.unit_of(which)) or 'unit not recorded'})")
         # one labelled tick per level (the default minor labels 3x10^-2, 4x10^-2 collide)
         ax.set_xticks(x, [f"{v:.3g}" for v in x])
         ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())
-        ax.set_ylabel("error norm (the field's units)")
-        verdict = "pass" if self.passed else "FAIL"
-        ax.set_title(f"{self.study}: {verdict}", fontsize=9)
-        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0))
+        ax.set_ylabel(_error_label(norms, self.unit_of, self.unit_of("measure")), fontsize=8)
+        verdict = "PASS" if self.passed else "FAIL"
+        ax.set_title(f"{self.study}: {verdict}", fontsize=10)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0),
+                  title="pass: each asserted norm's order, fitted over\nthe finest three "
+                        "levels, within expected +/- tolerance,\nand its finest error "
+                        "below its cap", title_fontsize=7, alignment="left")
         ax.grid(True, which="both", lw=0.3)
         fig.tight_layout()
-        save_figure_atomic(fig, path)
-        plt.close(fig)
+        fig.canvas.draw()
+        _thin_tick_labels(ax.xaxis, fig)
+        _thin_tick_labels(ax.yaxis, fig)
+        _separate_labels(slope_labels, ax, fig)
+        return fig
+
+
+_MARKERS = ("o", "s", "^", "D", "v", "P", "X", "*")
+_STYLES = ("-", "--", "-.", (0, (3, 1, 1, 1, 1, 1)))
+
+
+def _error_label(norms, unit_of, measure: str | None) -> str:
+    """The y-axis label: "error norm (UNIT)" when every norm has one unit; the unit of each
+    norm for up to three units (each is also in the norm's legend entry); the measure of the
+    integrals when given."""
+    units = {n: _tex(unit_of(n)) for n in norms}
+    if any(u is None for u in units.values()):
+        return "error norm (units not recorded by the study)"
+    where = f"; norms over {measure}" if measure else ""
+    if len(set(units.values())) == 1:
+        return f"error norm ({next(iter(units.values()))}{where})"
+    if len(set(units.values())) <= 3:
+        text = "error norm (" + "; ".join(f"{n}: {u}" for n, u in units.items()) + where + ")"
+    else:
+        text = f"error norm (in each norm's unit, [ ] in the legend{where})"
+    return "\n".join(textwrap.wrap(text, 60))
+
+
+def _tex(unit: str | None) -> str | None:
+    """A unit with its powers as mathtext superscripts (``m^(3/2)`` -> ``m$^{3/2}$``)."""
+    if unit is None:
+        return None
+    return re.sub(r"\^\(?(-?\d+(?:/\d+)?)\)?", r"$^{\1}$", unit)
+
+
+def _overlap(a, b, pad: float = 0.0) -> bool:
+    return (a.x0 < b.x1 + pad and b.x0 < a.x1 + pad and a.y0 < b.y1 + pad
+            and b.y0 < a.y1 + pad)
+
+
+def _thin_tick_labels(axis, fig) -> None:
+    """Blank every other tick label of ``axis`` (major and minor) until no two visible
+    labels overlap."""
+    renderer = fig.canvas.get_renderer()
+    for _ in range(6):
+        labels = [t for t in axis.get_majorticklabels() + axis.get_minorticklabels()
+                  if t.get_visible() and t.get_text()]
+        boxes = [t.get_window_extent(renderer) for t in labels]
+        if not any(_overlap(a, b) for i, a in enumerate(boxes) for b in boxes[i + 1:]):
+            return
+        for t in labels[1::2]:
+            t.set_visible(False)
+        fig.canvas.draw()
+
+
+def _separate_labels(labels, ax, fig, pad: float = 2.0) -> None:
+    """Move text labels down (in display units, then back to data coordinates) until no
+    two overlap; the highest keeps its place."""
+    if len(labels) < 2:
+        return
+    renderer = fig.canvas.get_renderer()
+    order = sorted(labels, key=lambda t: -t.get_window_extent(renderer).y1)
+    placed = []
+    for t in order:
+        for _ in range(50):
+            box = t.get_window_extent(renderer)
+            hit = [b for b in placed if _overlap(box, b, pad)]
+            if not hit:
+                break
+            dy = box.y1 - min(b.y0 for b in hit) + pad
+            X, Y = ax.transData.transform(t.get_position())
+            t.set_position(ax.transData.inverted().transform((X, Y - dy)))
+        placed.append(t.get_window_extent(renderer))
 
 
 _RECORD_STREAMS: list = []

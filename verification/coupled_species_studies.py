@@ -37,9 +37,9 @@ from reference.fem.spaces import element_for
 from verification.convergence import Level, StudyResult, register_study
 from verification.coupled_studies import (
     K_F, SPACE_LEVELS, TIME_T_END, CoupledStudyError, _bases, build, exact_fields, field_norms,
-    interface_supply, interpolant_errors, mesh_for, newton_options, space_result)
-from verification.mechanics_studies import KAPPA_F_MMS
-from verification.provenance import provenance
+    case_parameters, discretisation, interface_supply, interpolant_errors, mesh_for,
+    newton_options, solver_settings, space_result)
+from verification.convergence import study_provenance
 
 STEPS = {True: 16, False: 64}
 EXPECTED = {"u_L2": 2.0, "u_H1": 1.0, "p_L2": 2.0, "p_H1": 1.0, "rho_w": 2.0,
@@ -134,9 +134,16 @@ def run_species_study(name: str, quick: bool, *, levels=None, steps=None,
                f"Q1 F-bar, growing collagen in the mechanics, solute advected by M^f and "
                f"converted by Michaelis-Menten, BDF2 {N} steps to T = {TIME_T_END:g} s; "
                f"rho_L2, rho_H1 reported, not asserted"),
-        provenance=provenance(geometry="axisymmetric", order=1, fluid="upper", scheme="bdf2",
-                              steps=N, t_end=TIME_T_END, kappa_f=KAPPA_F_MMS, k_f=K_F,
-                              levels=list(ns), solver="monolithic", **spc.params))
+        provenance=study_provenance(
+            parameters=case_parameters(
+                spc.base, species={k: float(v) for k, v in spc.params.items()},
+                reactions="Michaelis-Menten (enzymekineticseq): Pi^c = -Pi^s",
+                k_max_factor=k_max_factor),
+            discretisation=discretisation("axisymmetric", 1, ns, scheme="bdf2 (BE start)",
+                                          steps=N, t_end=TIME_T_END, dt=TIME_T_END / N,
+                                          boundary="exact u, rho0^f, p, rho^s on the whole "
+                                                   "boundary; rho0^c none (an ODE)"),
+            solver=solver_settings(max_cuts=0, **(solver_options or {}))))
 
 
 @register_study("coupled-axi-q1-upper-species", "massbalance1",

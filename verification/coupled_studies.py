@@ -75,7 +75,9 @@ bulk modulus (register R1) as its stiffness and ||du||_L2 <= |du|_H1 / pi (Fried
 width 1 m). These caps are loose (measured errors 60-1200 x below them); the orders are
 the test.
 
-Solver: :func:`newton_options`.
+Solver: :func:`newton_options`. Records: :func:`case_parameters`, :func:`discretisation`,
+:func:`solver_settings` (``StudyResult.provenance``) and :data:`FIELD_UNITS`
+(``StudyResult.units``).
 
 Names: ``coupled-axi-q1-lower``, ``coupled-axi-q1-upper``, ``coupled-axi-q2-upper``,
 ``coupled-3d-q1-upper``, ``coupled-axi-q1-upper-transient``, ``coupled-axi-q1-upper-be``,
@@ -106,10 +108,12 @@ from verification.convergence import (
     StudyResult,
     interpolant_caps,
     register_study,
+    study_provenance,
+    study_units,
     truncation_caps,
 )
-from verification.mechanics_studies import KAPPA_F_MMS, _numeric_field
-from verification.provenance import provenance
+from verification.mechanics_studies import NETWORK_KEYS, _numeric_field
+from verification.provenance import settings_of
 
 K_F = 0.5               # 1/s, sink rate (module docstring)
 FORMULATION = {1: "fbar", 2: "plain"}
@@ -146,6 +150,50 @@ def newton_options(**extra) -> dict:
         out["safeguard"] = None
     out.update(extra)
     return out
+
+
+def solver_settings(**options) -> dict:
+    """The monolithic solver's settings as the studies call it: its defaults (tolerances,
+    iteration cap, linear solver) with :func:`newton_options` applied, for the records."""
+    out = {"solver": "monolithic (reference.coupling.solvers.monolithic): Newton on the "
+                     "full block Jacobian",
+           "test": "each block's residual within rtol of the first coupled residual, or at "
+                   "its round-off floor"}
+    out.update(settings_of(monolithic, **newton_options(**options)))
+    out.pop("fallback", None)                  # accepted by monolithic, ignored
+    return out
+
+
+FIELD_UNITS = {"u": "m", "p": "Pa", "rho": "kg/m^3", "s": "kg/m^3", "c": "kg/m^3"}
+"""Units of the fields whose norms the coupled studies report (u_L2, p_H1, rho_w, ...):
+displacement, fluid pressure, rho0^f, the solute rho^s and the collagen rho0^c."""
+
+
+def case_parameters(case, **extra) -> dict:
+    """The manufactured coupled problem's data for the records (sympy as text, SI)."""
+    from reference.parameters import TENDON
+
+    fields = {k: (float(v) if getattr(v, "is_number", False) else str(v))
+              for k, v in case.fields.items()}
+    exprs = {k: (str(v) if not isinstance(v, (list, tuple)) else [str(c) for c in v])
+             for k, v in getattr(case, "exprs", {}).items() if k in ("u", "rho0_f", "p")}
+    return {"fluid": case.fluid, "interface": getattr(case, "interface", None),
+            "time_dependent": getattr(case, "time_dependent", None),
+            "material": {"collagen": "WLC eight-chain (WLCCollagen())",
+                         "network": {k: getattr(TENDON, k) for k in NETWORK_KEYS}},
+            "fields": fields, "exact": exprs, "sink": "Pi^f = -k_f (rho0^f - rho0_f_ini)",
+            "units": "SI: u m, p Pa, concentrations kg/m^3, D_f s, k_f 1/s", **extra}
+
+
+def discretisation(geometry: str, order: int, levels, **extra) -> dict:
+    return {"geometry": geometry, "order": order, "element": f"Q{order} Lagrange",
+            "formulation": FORMULATION[order], "levels": list(levels),
+            "levels_are": "elements per side (h = 1/n m)",
+            "domain": ("[0.5, 1.5]^2 x [0, 1] m, box_mesh(n)" if geometry == "3d" else
+                       "(R, Z) in [0.5, 1.5] x [0, 1] m, rectangle_mesh(n, n) (measure "
+                       "R dR dZ)"),
+            "boundary": "exact u, rho0^f, p on the whole boundary",
+            "quadrature_of_the_errors": "2 order + 3", **extra}
 
 
 # --------------------------------------------------------------------------- problems
@@ -329,14 +377,15 @@ def asserted_norms(order: int) -> dict[str, float]:
 
 
 def space_result(name: str, levels, expected: dict, interp: dict, *, notes: str,
-                 provenance: dict) -> StudyResult:
+                 provenance: dict, geometry: str = "axisymmetric") -> StudyResult:
     """A space study's record: orders within ``ORDER_TOL``, finest errors capped by the
     interpolant's (``interpolant_caps``)."""
     return StudyResult(
         study=name, equation="massbalance1", levels=levels, expected_order=dict(expected),
         tolerance={k: ORDER_TOL for k in expected},
         finest_cap=interpolant_caps({k: interp[k] for k in expected}), refine="h",
-        notes=notes, provenance=provenance)
+        notes=notes, provenance=provenance,
+        units=study_units(geometry, FIELD_UNITS, levels[0].errors))
 
 
 def run_space_study(name: str, geometry: str, order: int, fluid: str, quick: bool, *,
@@ -362,9 +411,12 @@ def run_space_study(name: str, geometry: str, order: int, fluid: str, quick: boo
                f"{fluid} bound, WLC with growth, M^f = D^f J GRAD p (D^f = {D:g} s), sink "
                f"k_f = {K_F:g} 1/s" + (", interface source on z = 1/2" if fluid == "upper"
                                         else "") + "; rho_L2, rho_H1 reported, not asserted"),
-        provenance=provenance(geometry=geometry, order=order, fluid=fluid, steady=True,
-                              formulation=FORMULATION[order], kappa_f=KAPPA_F_MMS, D_f=D,
-                              k_f=K_F, levels=list(ns), solver="monolithic"))
+        provenance=study_provenance(
+            parameters=case_parameters(case, D_f_solver=D),
+            discretisation=discretisation(geometry, order, ns,
+                                          time="steady: one BE residual with dt = inf"),
+            solver=solver_settings(**(solver_options or {}))),
+        geometry=geometry)
 
 
 def _space(name: str, geometry: str, order: int, fluid: str, description: str):
@@ -494,10 +546,16 @@ def run_time_study(name: str, scheme: str, quick: bool, *, steps=None, reference
                f"{scheme} to T = {TIME_T_END:g} s, errors against the same-mesh dt -> 0 "
                f"reference (Richardson of BDF2 at T/{REFERENCE_STEPS[bool(quick)]} and "
                f"T/{2 * REFERENCE_STEPS[bool(quick)]})"),
-        provenance=provenance(geometry="axisymmetric", order=1, fluid="upper", scheme=scheme,
-                              t_end=TIME_T_END, mesh=TIME_MESH, steps=list(Ns),
-                              reference_steps=REFERENCE_STEPS[bool(quick)], kappa_f=KAPPA_F_MMS,
-                              k_f=K_F, solver="monolithic"))
+        provenance=study_provenance(
+            parameters=case_parameters(case),
+            discretisation=discretisation(
+                "axisymmetric", 1, [TIME_MESH], scheme=scheme, steps=list(Ns),
+                t_end=TIME_T_END, dt=[TIME_T_END / N for N in Ns],
+                reference=f"Richardson of BDF2 at T/{REFERENCE_STEPS[bool(quick)]} and "
+                          f"T/{2 * REFERENCE_STEPS[bool(quick)]} on the same mesh",
+                reference_steps=REFERENCE_STEPS[bool(quick)]),
+            solver=solver_settings(max_cuts=0, **(solver_options or {}))),
+        units=study_units("axisymmetric", FIELD_UNITS, lv[0].errors, refine="dt"))
 
 
 # --------------------------------------------------------------------------- transient
@@ -528,9 +586,11 @@ def run_transient_study(name: str, quick: bool, *, levels=None, steps=None, D_f=
         notes=(f"transient coupled u, rho0^f, p, upper bound, axisymmetric Q1 fbar, BDF2 "
                f"{N} steps to T = {TIME_T_END:g} s, errors against the exact fields at T; "
                f"rho_L2, rho_H1 reported, not asserted"),
-        provenance=provenance(geometry="axisymmetric", order=1, fluid="upper", scheme="bdf2",
-                              steps=N, t_end=TIME_T_END, kappa_f=KAPPA_F_MMS, k_f=K_F,
-                              levels=list(ns), solver="monolithic"))
+        provenance=study_provenance(
+            parameters=case_parameters(case),
+            discretisation=discretisation("axisymmetric", 1, ns, scheme="bdf2 (BE start)",
+                                          steps=N, t_end=TIME_T_END, dt=TIME_T_END / N),
+            solver=solver_settings(max_cuts=0, **(solver_options or {}))))
 
 
 @register_study("coupled-axi-q1-upper-transient", "massbalance1",

@@ -4,18 +4,22 @@ Cases
 -----
 1. ``steady-layer-source``: -D u'' + a u' = s(x) on (0, 1), u(0) = 0, u(1) = 1, a = 1,
    D = 1/50, exact u = (exp(Pe (x-1)) - exp(-Pe)) / (1 - exp(-Pe)) + sin(pi x) / 2, s
-   derived by sympy (a source, so FiPy's exponential scheme is not exact: measured-facts).
+   derived by sympy (nondimensional). With a source: FiPy's exponential scheme is exact at
+   cell centres for a 1D steady constant-coefficient problem without one, and an exact
+   scheme would have no order to compare.
 2. ``transient-mm``: du/dt + a u' - D u'' = pi^s(u), Michaelis-Menten consumption
-   (``enzymekineticseq``, k_max = 5 1/s, rho_cell = 0.2, rho_s_m = 0.2 kg/m^3), a = 1,
-   D = 1e-2, u(0, t) = 1, u(1, t) = 0, u(x, 0) = 1 - x, t in [0, 0.1], dt = 0.6/n. No
-   exact solution: both codes' orders come from their own grid sequences.
+   (``enzymekineticseq``, k_max = 5 1/s, rho_cell = 0.2, rho_s_m = 0.2 kg/m^3), a = 1 m/s,
+   D = 1e-2 m^2/s, u(0, t) = 1, u(1, t) = 0, u(x, 0) = 1 - x kg/m^3 on x in [0, 1] m,
+   t in [0, 0.1] s, max(4, n // 6) steps on n cells. No exact solution: both codes' orders
+   come from their own grid sequences.
 3. ``fluid-nonlinear-diffusion``: from :mod:`verification.fipy_fluid` (the fluid cross-check's
    module) when it exists.
 
 Method: FiPy cell-centred grids with n = 27, 81, 243, 729 cells (ratio 3, so every
 coarse-cell centre is a fine-cell centre) for each convection scheme (exponential,
-power-law, central, upwind), solved with ``LinearLUSolver(tolerance=1e-14)`` (FiPy's default
-tolerance can skip solves: measured-facts.md), nonlinear source by Newton-linearised
+power-law, central, upwind), solved with ``LinearLUSolver(tolerance=1e-14)`` (FiPy 4's
+default tolerance, 1e-5 relative to the right-hand side, skips a solve whenever the current
+guess meets it, and a time march can freeze), nonlinear source by Newton-linearised
 sweeps to a change below 1e-10.
 Ours: P2, SUPG (Tezduyar tau), BDF2 in time, on the same n. Both are compared at FiPy's
 cell centres of the finest grid.
@@ -26,11 +30,17 @@ discretisation error is estimated by Richardson, E = max|u_N - u_{N/3}| / (3^p -
 must be below tolerance = Fs (E_FiPy + E_ours) + 1e-12, Fs = 3 (Roache's safety factor for
 estimates not confirmed by a third grid ratio; the agreement is bounded by the sum of the
 two errors, each estimated, not known).
+
+Records: each carries ``settings`` (:func:`case_settings`: the equation's data with units,
+the grids, the time steps, FiPy's solver and sweeps, our element, stabilisation, time
+scheme and Newton tolerance); the JSON's provenance holds them per case under
+``parameters``, ``mesh`` and ``solver``.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import time
 
 import numpy as np
@@ -43,6 +53,7 @@ from verification.convergence import fitted_order, save_figure_atomic, write_jso
 from verification.provenance import provenance
 
 SCHEMES = ("exponential", "power-law", "central", "upwind")
+OURS_ORDER = 2                  # our element degree (P2)
 FS = 3.0
 MM = {"rho_cell": TENDON.rho_cell, "k_max": TENDON.k_max, "rho_s_m": TENDON.rho_s_m}
 
@@ -61,10 +72,16 @@ def _convection(fipy, scheme: str, a: float):
     return cls(coeff=(a,))
 
 
+FIPY_SOLVER = {"class": "fipy.solvers.scipy.LinearLUSolver", "tolerance": 1e-14,
+               "iterations": 10}
+SWEEPS = {"change_below": 1e-10, "max_sweeps": 50}   # FiPy's Newton sweeps (transient-mm)
+
+
 def _solver(fipy):
     from fipy.solvers.scipy import LinearLUSolver
 
-    return LinearLUSolver(tolerance=1e-14, iterations=10)
+    return LinearLUSolver(tolerance=FIPY_SOLVER["tolerance"],
+                          iterations=FIPY_SOLVER["iterations"])
 
 
 # --------------------------------------------------------------------------- case 1
@@ -92,7 +109,7 @@ def fipy_steady(n: int, scheme: str, Pe: float = 50.0) -> tuple[np.ndarray, np.n
     return xc, np.array(u.value)
 
 
-def ours_steady(n: int, Pe: float = 50.0, order: int = 2):
+def ours_steady(n: int, Pe: float = 50.0, order: int = OURS_ORDER):
     """Our P2 SUPG solution on n elements; returns an evaluator at points."""
     _u_ex, s_ex, a, D = _steady_exact(Pe)
     space = so.SoluteSpace(scalar_basis(interval_mesh(n), order, extra=4), "1d")
@@ -131,10 +148,11 @@ def fipy_transient(n: int, scheme: str, n_steps: int) -> tuple[np.ndarray, np.nd
     for _ in range(n_steps):
         u.updateOld()
         prev = np.array(u.value)
-        for _sweep in range(50):          # Newton sweeps on the source
+        for _sweep in range(SWEEPS["max_sweeps"]):          # Newton sweeps on the source
             eq.sweep(var=u, dt=dt, solver=solver)
             now = np.array(u.value)
-            if np.max(np.abs(now - prev)) < 1e-10:   # << the 1e-5 discretisation errors
+            # << the 1e-5 discretisation errors
+            if np.max(np.abs(now - prev)) < SWEEPS["change_below"]:
                 break
             prev = now
         else:
@@ -142,7 +160,8 @@ def fipy_transient(n: int, scheme: str, n_steps: int) -> tuple[np.ndarray, np.nd
     return xc, np.array(u.value)
 
 
-def ours_transient(n: int, n_steps: int, order: int = 2, scheme: str = "bdf2"):
+def ours_transient(n: int, n_steps: int, order: int = OURS_ORDER,
+                   scheme: str = "bdf2"):
     space = so.SoluteSpace(scalar_basis(interval_mesh(n), order, extra=4), "1d")
     fl = so.uniform_flow(space.dx.shape, 1, velocity=[A2])
     xd = space.basis.doflocs[0]
@@ -163,12 +182,53 @@ def _richardson_error(coarse: np.ndarray, fine_at_coarse: np.ndarray, p: float) 
     return float(np.max(np.abs(fine_at_coarse - coarse)) / (3.0**p - 1.0))
 
 
+def fipy_levels(quick: bool) -> tuple[int, ...]:
+    return (27, 81, 243) if quick else (27, 81, 243, 729)
+
+
+def transient_steps(n: int) -> int:
+    """Time steps of ``transient-mm`` on n cells or elements (dt ~ h)."""
+    return max(4, n // 6)
+
+
+
+def case_settings(case: str, quick: bool = True) -> dict:
+    """What a case solves and how: data with units, grids, steps, both codes' solvers."""
+    levels = fipy_levels(quick)
+    ours_levels = (9,) + levels
+    ours = {"element": f"P{OURS_ORDER} Lagrange (1D), quadrature extra 4",
+            "stabilisation": "SUPG, Tezduyar tau", "levels": list(ours_levels),
+            "newton_rtol": so.SoluteProblem.newton_rtol,
+            "newton_atol": "newton_rtol x || |J| |u| || (scale-aware)"}
+    fipy = {"grid": "Grid1D, cell-centred", "cells": list(levels), "linear_solver": FIPY_SOLVER}
+    if case == "steady-layer-source":
+        Pe = 50.0
+        return {"equation": "-D u'' + a u' = s(x), u(0) = 0, u(1) = 1", "units": "nondimensional",
+                "domain": [0.0, 1.0], "D": 1.0 / Pe, "velocity": 1.0, "Peclet": Pe,
+                "source": "manufactured (sympy) for u = (exp(Pe (x-1)) - exp(-Pe)) / "
+                          "(1 - exp(-Pe)) + sin(pi x) / 2",
+                "dt": None, "fipy": {**fipy, "schemes": list(SCHEMES)},
+                "ours": {**ours, "time": "steady"}}
+    if case == "transient-mm":
+        return {"equation": "du/dt + a u' - D u'' = pi^s(u), Michaelis-Menten consumption",
+                "units": "SI: x m, t s, u kg/m^3, D m^2/s, a m/s", "domain": [0.0, 1.0],
+                "D": D2, "velocity": A2, "t_end": T_END, **{k: float(v) for k, v in MM.items()},
+                "boundary": "u(0, t) = 1, u(1, t) = 0", "initial": "u(x, 0) = 1 - x",
+                "steps": {str(n): transient_steps(n) for n in ours_levels},
+                "dt": {str(n): T_END / transient_steps(n) for n in ours_levels},
+                "fipy": {**fipy, "schemes": list(SCHEMES), "time": "implicit (BE) "
+                         "TransientTerm", "sweeps": SWEEPS},
+                "ours": {**ours, "time": "BDF2 (BE start)"}}
+    raise ValueError(f"case must be 'steady-layer-source' or 'transient-mm', got {case!r}")
+
+
 def run_case(case: str, quick: bool = True) -> list[dict]:
-    levels = (27, 81, 243) if quick else (27, 81, 243, 729)
+    levels = fipy_levels(quick)
     records = []
+    settings = case_settings(case, quick)
     # ours on the same n (plus one coarser level for its order); dt ~ h for the transient
     ours, our_levels = {}, (9,) + levels
-    steps = {n: max(4, n // 6) for n in our_levels}
+    steps = {n: transient_steps(n) for n in our_levels}
     for n in our_levels:
         ours[n] = ours_steady(n) if case == "steady-layer-source" else ours_transient(n, steps[n])
     ref_exact = None
@@ -213,7 +273,7 @@ def run_case(case: str, quick: bool = True) -> list[dict]:
         rec = {"case": case, "scheme": scheme, "n_cells": N, "agreement": agreement,
                "tolerance": tol, "passed": bool(agreement <= tol), "our_order": p_ours,
                "fipy_order": p_f, "fipy_error_estimate": E_f, "our_error_estimate": E_ours,
-               "levels": list(levels), "fipy_wall_s": wall}
+               "levels": list(levels), "fipy_wall_s": wall, "settings": settings}
         if e_f is not None:
             rec["fipy_errors_vs_exact"] = e_f
             rec["our_errors_vs_exact"] = e_ours
@@ -261,7 +321,7 @@ def main(json_path: str | None = "fipy_crosscheck.json",
               f"{r.get('fipy_order', float('nan')):6.2f} {r['passed']}")
     if json_path:
         write_json_atomic(json_path, {"schema": "growthref.crosscheck/1", "records": records,
-                                      "provenance": provenance(quick=quick)})
+                                      "provenance": crosscheck_provenance(records, quick)})
         print(f"wrote {json_path}")
     if plot_path:
         _plot(records, plot_path)
@@ -269,7 +329,50 @@ def main(json_path: str | None = "fipy_crosscheck.json",
     return 0 if all(r["passed"] for r in records) else 1
 
 
+def crosscheck_provenance(records, quick: bool) -> dict:
+    """The run's provenance with each case's settings split into ``parameters`` (the
+    equation's data), ``mesh`` (grids, steps) and ``solver`` (both codes' solvers and
+    tolerances)."""
+    params, mesh, solver = {}, {}, {}
+    for r in records:
+        st = r.get("settings")
+        if not st or r["case"] in params:
+            continue
+        params[r["case"]] = {k: v for k, v in st.items()
+                             if k not in ("fipy", "ours", "steps", "dt")}
+        mesh[r["case"]] = {"fipy_cells": st["fipy"].get("cells"),
+                           "ours_levels": st["ours"].get("levels"),
+                           "ours_element": st["ours"].get("element"),
+                           "steps": st.get("steps"), "dt": st.get("dt")}
+        solver[r["case"]] = {"fipy": st["fipy"], "ours": st["ours"]}
+    return provenance(quick=quick, parameters=params, mesh=mesh, solver=solver)
+
+
+# the unit of each case's field and coordinate, for the plot's axes
+CASE_UNITS = {"steady-layer-source": ("u", "nondimensional", "nondimensional"),
+              "transient-mm": (r"$\rho^s$", "kg/m^3", "m"),
+              "fluid-nonlinear-diffusion": (r"$\rho^f$", "kg/m^3", "m")}
+COLOURS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple")
+MARKERS = ("o", "s", "^", "D", "v")
+
+
 def _plot(records, path):
+    import matplotlib.pyplot as plt
+
+    fig = figure(records)
+    try:
+        save_figure_atomic(fig, path)
+    finally:
+        plt.close(fig)
+
+
+def figure(records):
+    """Top row: each case's profiles, ours and FiPy's per scheme (they agree to plotting
+    accuracy, so each FiPy curve has its own colour, line style and markers, staggered);
+    bottom row: |FiPy - ours| per scheme on a log axis, in the field's unit, with each
+    scheme's pass tolerance (dotted, same colour): a scheme passes when its maximum is below
+    its line. Lines carry ids: ``ours``, ``fipy:SCHEME``, ``diff:SCHEME``,
+    ``tolerance:SCHEME``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -278,41 +381,52 @@ def _plot(records, path):
     cases = [c for c in dict.fromkeys(r["case"] for r in records) if any(
         "profile_x" in r for r in records if r["case"] == c)]
     n = max(1, len(cases))
-    # top row: the profiles (they agree to plotting accuracy); bottom row: FiPy minus ours
-    # per scheme with the pass tolerance, so that each scheme is distinguishable
-    fig, axes = plt.subplots(2, n, figsize=(5 * n, 6.5), sharex="col",
+    fig, axes = plt.subplots(2, n, figsize=(5.2 * n, 7.0), sharex="col", squeeze=False,
                              gridspec_kw={"height_ratios": [3, 2]})
-    axes = np.asarray(axes).reshape(2, n)
-    styles = ["-", "--", "-.", ":"]
+    styles = ["-", "--", "-.", (0, (5, 1, 1, 1, 1, 1))]
     for j, case in enumerate(cases):
         ax, dx = axes[0, j], axes[1, j]
         rs = [r for r in records if r["case"] == case and "profile_x" in r]
-        mine = case in ("steady-layer-source", "transient-mm")
-        fluid = not mine
-        unit = "rho^f (kg/m^3)" if fluid else "rho^s (nondimensional)"
-        x = np.asarray(rs[0]["profile_x"])
-        ax.plot(x, rs[0]["profile_ours"], "k-", lw=2.5, alpha=0.5,
-                label="ours (P2 SUPG)" if mine else "ours")
+        name, unit, x_unit = CASE_UNITS.get(case, ("field", "unit not recorded",
+                                                   "unit not recorded"))
+        unit_tex = re.sub(r"\^(\d+)", r"$^{\1}$", unit)
+        x = np.asarray(rs[0]["profile_x"], float)
+        xs = 1.0
+        if x_unit == "m" and x.max() < 1e-2:          # a sub-millimetre slab: in mm
+            xs, x_unit = 1e3, "mm"
+        ax.plot(x * xs, rs[0]["profile_ours"], "-", color="0.55", lw=3.0,
+                label="ours" + (" (P2 SUPG)" if case != "fluid-nonlinear-diffusion"
+                                else " (P1 Galerkin)"), gid="ours")
         for i, r in enumerate(rs):
-            ax.plot(r["profile_x"], r["profile_fipy"], styles[i % 4], lw=1,
-                    label=f"FiPy {r['scheme']}")
-            d = np.asarray(r["profile_fipy"]) - np.asarray(r["profile_ours"])
-            (line,) = dx.plot(r["profile_x"], d, styles[i % 4], lw=1,
-                              label=f"{r['scheme']}: max {r['agreement']:.1e} "
-                                    f"(tol. {r['tolerance']:.1e}"
-                                    f"{', pass' if r['passed'] else ', FAIL'})")
-            dx.axhline(r["tolerance"], color=line.get_color(), lw=0.5, alpha=0.6)
-            dx.axhline(-r["tolerance"], color=line.get_color(), lw=0.5, alpha=0.6)
-        ax.set_title(f"{case} ({rs[0]['n_cells']} cells)", fontsize=9)
-        ax.set_ylabel(unit)
+            colour, style, marker = COLOURS[i % 5], styles[i % 4], MARKERS[i % 5]
+            step = max(1, len(x) // 10)          # markers staggered between the schemes
+            every = ((i * step) // max(1, len(rs)), step)
+            xr = np.asarray(r["profile_x"], float) * xs
+            ax.plot(xr, r["profile_fipy"], linestyle=style, color=colour, lw=1.0,
+                    marker=marker, ms=4, mfc="none", markevery=every,
+                    label=f"FiPy {r['scheme']}", gid=f"fipy:{r['scheme']}")
+            d = np.abs(np.asarray(r["profile_fipy"]) - np.asarray(r["profile_ours"]))
+            floor = 1e-6 * max(float(r["tolerance"]), float(d.max()), 1e-300)
+            dx.semilogy(xr, np.maximum(d, floor), linestyle=style, color=colour, lw=1.0,
+                        marker=marker, ms=3, mfc="none", markevery=every,
+                        label=f"{r['scheme']}: max {r['agreement']:.1e}, tol. "
+                              f"{r['tolerance']:.1e}{', pass' if r['passed'] else ', FAIL'}",
+                        gid=f"diff:{r['scheme']}")
+            dx.axhline(r["tolerance"], color=colour, lw=1.0, ls=(0, (1, 2)),
+                       gid=f"tolerance:{r['scheme']}")
+        ax.set_title(f"{case} ({rs[0]['n_cells']} cells): the curves coincide;\n"
+                     f"their differences below", fontsize=9)
+        ax.set_ylabel(f"{name} ({unit_tex})")
         ax.legend(fontsize=7)
-        dx.set_ylabel("FiPy - ours")
-        dx.set_xlabel("x (m)" if fluid else "x (nondimensional)")
-        dx.legend(fontsize=6)
-        dx.ticklabel_format(axis="y", style="sci", scilimits=(-2, 2))
+        dx.plot([], [], color="k", lw=1.0, ls=(0, (1, 2)),
+                label="pass tolerance of the scheme (dotted)")
+        dx.set_ylabel(f"|FiPy - ours| ({unit_tex})")
+        dx.set_xlabel(f"x ({x_unit})")
+        dx.legend(fontsize=6, loc="best", framealpha=0.8)
+        dx.grid(True, which="major", lw=0.3)
+        ax.grid(True, lw=0.3)
     fig.tight_layout()
-    save_figure_atomic(fig, path)
-    plt.close(fig)
+    return fig
 
 
 if __name__ == "__main__":

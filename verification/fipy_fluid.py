@@ -15,8 +15,10 @@ No exact solution: each code's order comes from its own three finest grids.
 FiPy: ``Grid1D``, ``DiffusionTerm(coeff=Gamma(rho.faceValue))`` (arithmetic face
 average), ``ImplicitSourceTerm(-k^f)`` plus the explicit k^f rho0_ini / J, Picard sweeps to
 a change below 1e-10 kg/m^3, an explicit ``LinearLUSolver(tolerance=1e-14)`` (FiPy 4's
-default tolerance can skip a solve: measured-facts.md). Ours: P1 Galerkin + Newton
-(:mod:`reference.transport.fluid`), the same n elements as FiPy has cells.
+default tolerance, 1e-5 relative to the right-hand side, skips a solve whenever the current
+guess already meets it). Ours: P1 Galerkin + Newton (:mod:`reference.transport.fluid`,
+``steady_state``, relative tolerance 1e-12), the same n elements as FiPy has cells. The
+record's ``settings`` (:func:`fluid_settings`) hold the data, grids and both solvers.
 
 Grids n = 27, 81, 243 (+729 in the full form), ratio 3, so every coarse-cell centre is a
 fine-cell centre. Observed orders p from the finest three grids (max over the coarsest
@@ -57,7 +59,38 @@ def _stretch(x, L):
     return 1.0 + 0.1 * x / L
 
 
-def fipy_fluid(n: int, *, sweep_tol: float = 1e-10, max_sweeps: int = 200,
+SWEEP_TOL, MAX_SWEEPS = 1e-10, 200     # FiPy's Picard sweeps: change (kg/m^3), cap
+LU_TOLERANCE, LU_ITERATIONS = 1e-14, 10
+NEWTON_RTOL = 1e-12                     # ours: steady_state's relative tolerance
+
+
+def levels_for(quick: bool) -> tuple[int, ...]:
+    return (9, 27, 81, 243) if quick else (9, 27, 81, 243, 729)
+
+
+def fluid_settings(quick: bool = True) -> dict:
+    """The case's data (SI units), grids and both codes' solvers, for the record."""
+    d = _data()
+    levels = list(levels_for(quick))
+    return {"equation": "0 = d/dx(Gamma d rho/dx) + pi^f(rho), Gamma = D^f lambda^2 kappa^f "
+                        "rho0_ini / rho^2, pi^f = -k^f (rho - rho0_ini / J)",
+            "units": "SI: x m, rho kg/m^3, D^f s, kappa^f Pa, k^f 1/s",
+            "domain": [0.0, d["L"]], **d, "stretch": "lambda = J = 1 + x / (10 L)",
+            "boundary": "rho(L) = bath, no flux at x = 0", "dt": None, "velocity": 0.0,
+            "D": "Gamma = D^f lambda^2 kappa^f rho0_ini / rho^2 (m^2/s, of x and rho)",
+            "fipy": {"grid": "Grid1D, cell-centred", "cells": levels,
+                     "diffusion": "DiffusionTerm(Gamma(rho.faceValue)), arithmetic face "
+                                  "average", "linear_solver": {
+                         "class": "fipy.solvers.scipy.LinearLUSolver",
+                         "tolerance": LU_TOLERANCE, "iterations": LU_ITERATIONS},
+                     "sweeps": {"kind": "Picard", "change_below": SWEEP_TOL,
+                                "max_sweeps": MAX_SWEEPS}},
+            "ours": {"element": "P1 Lagrange (1D)", "levels": levels,
+                     "nonlinear": "Newton, consistent Jacobian (steady_state)",
+                     "newton_rtol": NEWTON_RTOL}}
+
+
+def fipy_fluid(n: int, *, sweep_tol: float = SWEEP_TOL, max_sweeps: int = MAX_SWEEPS,
                drop_stretch: bool = False):
     """FiPy's solution on n cells: (cell centres, values, sweeps used).
 
@@ -77,7 +110,7 @@ def fipy_fluid(n: int, *, sweep_tol: float = 1e-10, max_sweeps: int = 200,
     Gamma = d["D_f"] * lam_f**2 * d["kappa_f"] * d["rho_ini"] / rho.faceValue**2
     eq = (fipy.DiffusionTerm(coeff=Gamma) + fipy.ImplicitSourceTerm(coeff=-d["k_f"])
           + fipy.CellVariable(mesh=mesh, value=d["k_f"] * d["rho_ini"] / J_c) == 0)
-    solver = LinearLUSolver(tolerance=1e-14, iterations=10)
+    solver = LinearLUSolver(tolerance=LU_TOLERANCE, iterations=LU_ITERATIONS)
     for k in range(1, max_sweeps + 1):
         old = np.array(rho.value)
         eq.sweep(var=rho, solver=solver)
@@ -106,7 +139,7 @@ def ours_fluid(n: int, order: int = 1):
         source=first_order_sink(J=lambda x: _stretch(x[0], L), rho0_f_ini=d["rho_ini"],
                                 k_f=d["k_f"]),
         dirichlet_dofs=bath, dirichlet_value=lambda x, t: d["bath"] * np.ones(x.shape[1]))
-    res = steady_state(prob, np.full(basis.N, d["bath"]))
+    res = steady_state(prob, np.full(basis.N, d["bath"]), rtol=NEWTON_RTOL)
     u = res.x
     return (lambda pts: basis.probes(np.atleast_2d(pts)) @ u), res.residual_norms
 
@@ -122,7 +155,7 @@ def fluid_case(quick: bool = True, *, negative_control: bool = False) -> dict:
 
     ``negative_control``: FiPy without the deformation factor lambda^2 in its mobility;
     the same check must then fail."""
-    levels = (9, 27, 81, 243) if quick else (9, 27, 81, 243, 729)
+    levels = levels_for(quick)
     t0 = time.perf_counter()
     fip = {n: fipy_fluid(n, drop_stretch=negative_control) for n in levels}
     t_fipy = time.perf_counter() - t0
@@ -155,7 +188,7 @@ def fluid_case(quick: bool = True, *, negative_control: bool = False) -> dict:
             "our_newton_residuals_finest": ours[N][1],
             "fipy_wall_s": t_fipy, "our_wall_s": t_ours,
             "profile_x": xN.tolist(), "profile_fipy": uN.tolist(),
-            "profile_ours": ours[N][0](xN).tolist(),
+            "profile_ours": ours[N][0](xN).tolist(), "settings": fluid_settings(quick),
             "provenance": provenance(case="fluid-nonlinear-diffusion", quick=quick)}
 
 

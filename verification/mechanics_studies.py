@@ -37,8 +37,8 @@ from mms.mechanics import lower_bound_first_piola, manufactured_mechanics
 from reference.mechanics.solver import Dirichlet, MechanicsProblem, MechanicsSolver, Traction
 from reference.fem.spaces import box_mesh, element_for, rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
-from verification.convergence import Level, StudyResult, register_study
-from verification.provenance import provenance
+from verification.convergence import (Level, StudyResult, register_study, study_provenance,
+                                      study_units)
 
 KAPPA_F_MMS = 2.0e4          # Pa, ~ the network bulk modulus (module docstring)
 RHO_INI = 500.0              # kg/m^3, the examples' initial concentrations
@@ -114,11 +114,17 @@ def manufactured(geometry: str, fluid: str, *, growth: bool = True, hoop_sign: i
                  interface: str = "aligned", amplitude=1, kappa_f: float = KAPPA_F_MMS):
     """The manufactured problem (cached: building the compiled law takes seconds)."""
     X = X3 if geometry == "3d" else XA
-    return manufactured_mechanics(exact_displacement(geometry, amplitude), X,
-                                  geometry=geometry, first_piola=symbolic_law(fluid, kappa_f),
+    u = exact_displacement(geometry, amplitude)
+    case = manufactured_mechanics(u, X, geometry=geometry,
+                                  first_piola=symbolic_law(fluid, kappa_f),
                                   fields=_exact_fields(geometry, growth, interface, amplitude,
                                                        _mismatch(kappa_f)),
                                   axes=_axes_sym(geometry), hoop_sign=hoop_sign)
+    case.record = {"displacement": [str(c) for c in u], "amplitude": str(amplitude),
+                   "growth": growth, "interface": interface, "hoop_sign": hoop_sign,
+                   "kappa_f_of_the_law": kappa_f, "axes": "cylindrical (N_1 = e_r, "
+                   "N_2 = e_theta, N_3 = e_z)"}
+    return case
 
 
 def _mismatch(kappa_f: float):
@@ -265,9 +271,14 @@ def run_order_study(name: str, geometry: str, order: int, fluid: str, quick: boo
                         f"growth" + (f", kappa_f = {KAPPA_F_MMS:g} Pa, cavitated in about half "
                                      f"the domain (switch on element faces)"
                                      if fluid == "upper" else "")),
-        provenance=provenance(geometry=geometry, order=order, fluid=fluid,
-                              formulation=formulation, kappa_f=KAPPA_F_MMS, levels=list(ns),
-                              material=_material(model), solver=SOLVER_SETTINGS))
+        provenance=study_provenance(
+            parameters={"material": _material(model, fluid), "fluid": fluid,
+                        "kappa_f": getattr(model, "kappa_f", KAPPA_F_MMS),
+                        "fields": _fields_record(case), "case": getattr(case, "record", {}),
+                        "units": "SI: u m, stresses Pa, concentrations kg/m^3"},
+            discretisation=_discretisation(geometry, order, formulation, ns),
+            solver=SOLVER_SETTINGS),
+        units=study_units(geometry, {"": "m"}, lv[0].errors))
 
 
 SOLVER_SETTINGS = {"newton": "MechanicsSolver.solve", "n_steps": 1, "max_cuts": 4,
@@ -276,15 +287,39 @@ SOLVER_SETTINGS = {"newton": "MechanicsSolver.solve", "n_steps": 1, "max_cuts": 
 """What every order study's solve uses (``solve_mms``' defaults), for the records."""
 
 
-def _material(model) -> dict:
-    """The collagen law and coupling of a study's model (the default: WLC, Table
-    ``parameters``), for the records."""
+DOMAINS = {"3d": "[0.5, 1.5]^2 x [0, 1] m, box_mesh(n), hexahedra",
+           "axisymmetric": "(R, Z) in [0.5, 1.5] x [0, 1] m, rectangle_mesh(n, n), "
+                           "quadrilaterals (measure R dR dZ)"}
+
+
+def _discretisation(geometry: str, order: int, formulation: str, ns, **extra) -> dict:
+    return {"geometry": geometry, "order": order, "element": f"Q{order} Lagrange (vector)",
+            "formulation": formulation, "levels": list(ns),
+            "levels_are": "elements per side (h = 1/n m)", "domain": DOMAINS[geometry],
+            "time": "static (one load step at load factor 1)",
+            "quadrature_of_the_errors": "2 order + 3", **extra}
+
+
+def _fields_record(case) -> dict:
+    """The manufactured problem's concentration fields (sympy as text, kg/m^3)."""
+    return {k: str(v) for k, v in getattr(case, "fields", {}).items()}
+
+
+NETWORK_KEYS = ("N", "theta", "k_B", "A", "L", "a", "b", "c", "gamma", "beta")
+
+
+def _material(model, fluid: str = "upper") -> dict:
+    """The collagen law and coupling of a study's model, for the records (the default,
+    ``model=None``: WLC with the network of Table ``parameters`` and the ``fluid`` bound
+    at kappa_f = KAPPA_F_MMS, what :func:`solve_mms` builds)."""
     from dataclasses import asdict, is_dataclass
 
     from reference.parameters import TENDON
 
     if model is None:
-        return {"collagen": "WLC eight-chain, Table parameters", "parameters": asdict(TENDON)}
+        return {"model": "TissueModel", "collagen": "WLC eight-chain (WLCCollagen())",
+                "network": {k: getattr(TENDON, k) for k in NETWORK_KEYS},
+                "fluid": fluid, "kappa_f": KAPPA_F_MMS, "cavitation": True}
     out = {"model": type(model).__name__}
     for key in ("fluid", "kappa_f", "cavitation"):
         if hasattr(model, key):
@@ -293,6 +328,8 @@ def _material(model) -> dict:
     if law is not None and is_dataclass(law):
         out["collagen"] = {k: (v if isinstance(v, (int, float, str, bool)) else repr(v))
                            for k, v in asdict(law).items()}
+    elif law is not None:
+        out["collagen"] = type(law).__name__
     return out
 
 
@@ -412,8 +449,12 @@ def locking_case():
                                          axes=N)
     fields = {"rho0_c": sp.Float(RHO_INI), "rho0_c_ini": sp.Float(RHO_INI),
               "rho0_f": sp.Float(RHO_INI), "rho0_f_sat": sp.Float(RHO_INI)}
-    return manufactured_mechanics(isochoric_displacement(), X3, geometry="3d", first_piola=P,
-                                  fields=fields, axes=_axes_sym("3d"))
+    u = isochoric_displacement()
+    case = manufactured_mechanics(u, X3, geometry="3d", first_piola=P, fields=fields,
+                                  axes=_axes_sym("3d"))
+    case.record = {"displacement": [str(c) for c in u], "growth": False,
+                   "axes": "cylindrical (N_1 = e_r, N_2 = e_theta, N_3 = e_z)"}
+    return case
 
 
 LOCKING_RATIOS = (1e0, 1e2, 1e4, 1e5, 1e6, 1e9)
@@ -489,13 +530,30 @@ def run_locking(quick: bool = True) -> StudyResult:
                                                **LOCKING_SOLVE)
             dofs = solver.n_dofs
         lv.append(Level(h=1.0 / n, dt=None, dofs=dofs, errors=err, wall_s=wall))
+    solver = {**SOLVER_SETTINGS, **{k: v for k, v in LOCKING_SOLVE.items()
+                                    if k != "boundary"}}
     return StudyResult(study="mech-locking", equation="linearmombalance", levels=lv,
                        expected_order={"L2": 2.0, "H1": 1.0},
                        tolerance={"L2": ORDER_TOL, "H1": ORDER_TOL},
                        finest_cap={k: CAP_FACTOR * v for k, v in
                                    interpolation_errors("3d", 1, max(ns), case).items()},
                        notes="F-bar Q1 at kappa_f/kappa^c = 1e9 on the isochoric MMS",
-                       provenance=provenance(ratio=ratio, levels=ns))
+                       provenance=study_provenance(
+                           parameters={"material": _material(model), "ratio": ratio,
+                                       "kappa_c": kc, "kappa_f": ratio * kc,
+                                       "table_ratios": list(LOCKING_RATIOS),
+                                       "fields": _fields_record(case),
+                                       "case": getattr(case, "record", {}),
+                                       "units": "SI: u m, stresses Pa, concentrations "
+                                                "kg/m^3"},
+                           discretisation=_discretisation(
+                               "3d", 1, "fbar", ns, table_mesh=n_table,
+                               table_formulations=["plain", "fbar"],
+                               boundary="exact u on the bottom face, the exact traction "
+                                        "P N on the other five",
+                               time=f"static, {LOCKING_SOLVE['n_steps']} load steps"),
+                           solver=solver),
+                       units=study_units("3d", {"": "m"}, lv[0].errors))
 
 
 def main() -> None:   # pragma: no cover - CLI convenience

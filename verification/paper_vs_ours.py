@@ -213,8 +213,10 @@ def _row_eg3conc(r):
             f"{o['centre']['ode']:.4g} ({100 * o['centre']['rel_diff_ode']:+.2f} %) and a 1D "
             f"spherical diffusion reference {o['centre']['reference_1d']:.4g} "
             f"({100 * o['centre']['rel_diff_reference_1d']:+.2f} %)", "not comparable",
-            "the figure's colour bar is not in the source (scenes.md 0); the range agrees "
-            "with the oracle's expected 500.009-500.042 (scenes.md 3.5)")
+            "the figure's colour bar is not in the source (its figures have empty file names; "
+            "only captions and labels survive); the range agrees with the expected "
+            "500.009-500.042 of the pointwise Michaelis-Menten ODE (no transport, J = 1: "
+            "+0.04152 at the centre, +0.009222 in the background)")
 
 
 def _row_bolus_advection(r):
@@ -231,7 +233,58 @@ def _row_bolus_growth(r):
     g = _h(r, "bolus")["max_det_Fgc_minus_1"]
     return (f"largest det F^gc - 1 at t = 0.05 s: {g:.2g}", "agree" if g < 1e-3 else "differ",
             "criterion: below 1e-3 (a 'nominal' growth); the total is bounded by the initial "
-            "solute mass (scenes.md 3.5)")
+            "solute mass (the collagen made is the solute consumed, Pi^c = -Pi^s)")
+
+
+NOTES = {
+    "N1": "Order of the staggered sweep: section numericalimplementation describes transport "
+          "first, the text of Table resnorms (which describes the reported data) mechanics "
+          "first; the scenes take mechanics first (resnorms.toml, solver.sweep).",
+    "N2": "Under the register's lower-bound reading (R14, flux driver LB-a) the "
+          "constriction's mechanics does not read the transported fluid, so the split must "
+          "converge in one pass; the printed weakly coupled column contracts by 0.038 per "
+          "pass from a pass-2 residual of 5.97e-8: the paper's lower bound had a fluid -> "
+          "mechanics path it does not state (R91).",
+    "N3": "The lower bound's flux driver: (equalpr), 'the fluid response is defined by "
+          "(equalpr)' (LB-a: p = tr(sigma^c)/3 drives the flux, R14), against the swelling "
+          "text's 'pressure difference, induced by the concentration difference' (LB-c: the "
+          "fluid's own h(J^*) of (Pf)). No one driver reproduces both the constriction's "
+          "'three orders of magnitude' and the swelling's 25 s (R92, R93).",
+    "N4": "With the Table's values the upper-bound constriction is undrained over 10 s "
+          "(consolidation coefficient D^f M^c / rho0^f = 4.4e-13 m^2/s, a boundary layer "
+          "sqrt(c t) of about 2 um at 10 s): no travelling pressure wave, no visible "
+          "relaxation of the top face, and driving gradients of the two bounds within a "
+          "factor of about 3, not 1e3 (R92).",
+    "N5": "The swelling bath, 410 kg/m^3, is above the saturation value 400: for a "
+          "saturated, nearly incompressible fluid (incompderiv) keeps rho^f ~ 400, so a "
+          "current concentration of 410 at the boundary is a 2.4 % compression of the "
+          "fluid there (24 MPa under R3), or the uptake never equilibrates (R93).",
+    "N6": "The swelling example's bath fixes the current concentration, its sink uses the "
+          "reference one: as collagen grows J, rho0^f = J rho^f rises and Pi^c = k^f "
+          "(J rho^f - 400) with it, so the growth is at least linear in time; the printed "
+          "numbers are about 11 times below even the linear bound (R16).",
+    "N7": "Figures eg2flux and lowerbound do not say whether the flux shown is the "
+          "reference M^f or the current m^f; the scenes compute both.",
+    "N8": "The coupling-strength estimate kappa^f / kappa^c: kappa^c is not given; with the "
+          "network's bulk modulus K^c = 1.947e4 Pa (R1) it is 5.1e4, not 'about three "
+          "orders', and it compares stiffnesses, not fluxes (R92).",
+    "N9": "The absolute residuals of Table resnorms depend on units, norm and mesh the "
+          "paper does not state, its CPU times on the machine: only ratios compare (R17).",
+    "N10": "The enzyme example (bolus) gives no load history, no solute boundary condition "
+           "or bath value, no dt and no end time; the scene's choices say so.",
+    "N11": "The swelling example's volume figures are additive in V0 (1.6 + 6.8 = 8.4 %), "
+           "not multiplicative (8.51 %).",
+    "N12": "'Allowed to become unsaturated ... due to void formation. Then (cavitation) "
+           "applies': void formation is unsaturation, which by (saturation) would set "
+           "F^gf = 1 and switch on a mixing entropy; the paper uses the cavitation split "
+           "for the same state (R5 keeps the tissue saturated).",
+    "N13": "The LB-c swelling runs stop: once collagen growth makes J^* > 1 the pores "
+           "cavitate (h = 0) and the flux stops; at the top-lateral corner a node whose "
+           "rho0^f undershot 400 (the consistent mass matrix next to the bath) has Pi^c < 0, "
+           "loses collagen, shrinks and expels its fluid, and the step fails (R93).",
+}
+"""The notes on the paper's examples that the table's readings name (N1-N13), each
+stated here; the page lists them below the table."""
 
 
 SWELLING = ("swelling", "swelling-lbc", "swelling-lbc-product")
@@ -499,7 +552,8 @@ def markdown(results: dict) -> str:
              "checks that this page is current and that the fast scenes reproduce the stored "
              "numbers. One row per quantitative statement or qualitative claim of the paper's "
              "examples that a scene computes; the readings are entries of the register "
-             "(`docs/interpretation.md`) and the notes N1-N12 on the scenes.", ""]
+             "(`docs/interpretation.md`) and the notes N1-N13 on the paper's "
+             "examples, stated below the table.", ""]
     body = ["| scene | paper item | the paper says | ours | readings | verdict | why |",
             "|---|---|---|---|---|---|---|"]
     missing = []
@@ -522,6 +576,8 @@ def markdown(results: dict) -> str:
         lines.append("")
         lines.append("Rows without stored results (run `python -m verification.paper_vs_ours "
                      "--run`): " + ", ".join(f"{r.scene}: {r.item}" for r in missing))
+    lines += ["", "## Notes on the paper's examples", ""]
+    lines += [f"- **{k}** {v}" for k, v in NOTES.items()]
     return "\n".join(lines) + "\n"
 
 

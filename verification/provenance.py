@@ -120,6 +120,19 @@ def readings_in_force() -> dict[str, list[str]]:
     return out
 
 
+def settings_of(fn, **overrides) -> dict:
+    """The keyword defaults of ``fn`` (a solver: its tolerances, iteration caps, linear
+    solver) with ``overrides`` applied, as JSON values (others by ``repr``), for the
+    records of what a run used."""
+    import inspect
+
+    out = {name: p.default for name, p in inspect.signature(fn).parameters.items()
+           if p.default is not inspect.Parameter.empty}
+    out.update(overrides)
+    return {k: (v if isinstance(v, (int, float, str, bool, type(None))) else repr(v))
+            for k, v in out.items()}
+
+
 def provenance(**extra) -> dict:
     """A provenance record: package version, source revision and dirty flag, Python,
     platform, dependency versions, time, and ``extra`` (dataclasses become dicts)."""

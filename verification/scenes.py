@@ -89,9 +89,38 @@ def _grip_conditions(geometry: str, stretch: float, length: float, radius: float
             Dirichlet(lambda x: np.abs(x[2] - length) <= 1e-12 * length, 2, top)]
 
 
+FE_NEWTON = {"nonlinear": "Newton (reference.fem.newton.newton, line search), consistent "
+                          "Jacobian, one solve per point at load factor 1",
+             "atol": "max(1e-10 N k theta A, 100 eps max|K_ii| h): an out-of-balance force "
+                     "of 1e-10 of the network's energy scale on the section, or the "
+                     "residual's round-off floor",
+             "rtol": 0.0, "max_iter": 40, "halvings": 8,
+             "halving": "on failure, reach the stretch through the midpoint (up to 8 times)",
+             "linear_solver": "SuperLU, MMD ordering on A^T + A (scipy spsolve)"}
+"""The FE points' Newton settings (:func:`fe_uniaxial`), for the records."""
+SEMI_ANALYTIC = {"lateral_stretch": "Brent's method on P_11(l) = 0 (a = b), xtol 1e-300, "
+                                    "rtol 4 eps; accepted when |P_11|, |P_22| <= 1e-9 "
+                                    "max(N k theta, |P_33|)",
+                 "locking_stretch": "Brent's method on r/L, xtol 1e-14, rtol 4 eps"}
+
+
+def fe_mesh_record(geometry: str, order: int, *, formulation: str = "fbar",
+                   axes: str = "cylindrical") -> dict:
+    """The FE comparison's mesh and discretisation on ``geometry``, for the records."""
+    mesh = uniaxial_mesh(geometry)
+    kind = ("axisymmetric_mesh(2, 4): (R, Z) in [0, R0] x [0, L], quadrilaterals"
+            if geometry == "axisymmetric" else "cylinder_level(0): the O-grid cylinder, "
+            "hexahedra")
+    return {"geometry": geometry, "mesh": kind, "n_elements": int(mesh.t.shape[1]),
+            "n_nodes": int(mesh.p.shape[1]), "order": order, "element": f"Q{order}",
+            "formulation": formulation, "axes": axes,
+            "boundary": "u_z = 0 at the bottom, u_z = (l - 1) L at the top, lateral "
+                        "traction free, symmetry planes / axis"}
+
+
 def fe_uniaxial(case: UniaxialCase, stretches, *, geometry: str = "axisymmetric",
                 order: int = 1, mesh=None, axes: str = "cylindrical",
-                formulation: str = "fbar", max_iter: int = 40) -> list[dict]:
+                formulation: str = "fbar", max_iter: int = FE_NEWTON["max_iter"]) -> list[dict]:
     """FE uniaxial tension at each axial stretch (from the initial reference), in order.
 
     Each point is a fresh :class:`MechanicsSolver` at load factor 1 (concentrations at their
@@ -151,7 +180,7 @@ def fe_uniaxial(case: UniaxialCase, stretches, *, geometry: str = "axisymmetric"
             floor = 100 * np.finfo(float).eps * np.abs(K0.diagonal()).max() * h
             atol = max(1e-10 * case.params.NkT * area, floor)
             res = newton(lambda x: solver.residual(x, 1.0), lambda x: solver.jacobian(x, 1.0),
-                         u0, atol=atol, rtol=0.0, max_iter=max_iter)
+                         u0, atol=atol, rtol=FE_NEWTON["rtol"], max_iter=max_iter)
         except (NewtonError, ValueError, FloatingPointError):
             if u_prev is None or depth >= 8:
                 raise
@@ -307,7 +336,16 @@ def run_uniaxial(json_path: str | None = None, csv_path: str | None = None,
             "scene": "uniaxial", "quick": quick, "fe_rtol": FE_RTOL,
             "max_relative_difference": worst, "passed": passed, "growth": growth,
             "results": results,
-            "provenance": provenance(parameters=TENDON, geometry=GEOMETRY, readings=READINGS)})
+            "provenance": provenance(
+                parameters=TENDON, geometry=GEOMETRY, readings=READINGS,
+                cases=[c.as_dict() for c in _cases()],
+                mesh={name: fe_mesh_record(g, k) for name, (g, k) in geometries.items()},
+                solver={"fe": FE_NEWTON, "semi_analytic": SEMI_ANALYTIC,
+                        "fe_rtol": FE_RTOL},
+                points={"semi_analytic": n_points, "fe_every": fe_every,
+                        "chain_fraction_max": 0.99,
+                        "quick_3d": "the 3D mesh for the collagen alone, every second "
+                                    "point" if quick else None})})
         if json_path != "-":
             print(f"wrote {json_path} (every FE point against the curve)")
     if csv_path:

@@ -36,7 +36,14 @@ SCHEMAS = {
                             "errors": OBJ, "wall_s": NUM}},
              "description": "per refinement level: h (or dt), unknowns, error per norm"},
          "expected_order": OBJ, "observed_order": OBJ, "tolerance": OBJ, "finest_cap": OBJ,
-         "refine": {"enum": ["h", "dt"]}, "passed": BOOL, "provenance": PROVENANCE},
+         "refine": {"enum": ["h", "dt"]}, "passed": BOOL,
+         "units": {"type": "object", "description": "the unit of `h` (m), `dt` (s) and "
+                   "of each norm (the integrand's unit times the measure's square root, "
+                   "e.g. `kg/m^3 · m^(1/2)`), and the measure of the integrals"},
+         "provenance": {**PROVENANCE, "description": PROVENANCE["description"] + "; a "
+                        "study's: `parameters` (its manufactured problem's data), "
+                        "`discretisation` (geometry, order, the levels or steps, domain, "
+                        "end time) and `solver` (with its tolerances)"}},
         ["study", "levels", "expected_order", "observed_order", "passed", "provenance"]),
     "growthref.studies/1": _record(
         "several studies", "`growthref converge --all|--only ... --json`",

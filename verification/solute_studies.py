@@ -4,7 +4,9 @@ Spatial studies are steady (no time error); temporal studies use an exact soluti
 lies in the finite-element space at every time (rho = X(x) T(t), X of degree <= k), so
 Galerkin orthogonality removes the space error and only the time error remains.
 
-Regimes (verification.md): "diffusive" keeps Pe_h = |a| h / (2D) < 1 on every grid
+Regimes (the a-priori SUPG estimates; each study stays on one side of Pe_h = 1, since
+tau changes regime under refinement and a study that crosses over measures neither rate):
+"diffusive" keeps Pe_h = |a| h / (2D) < 1 on every grid
 (Galerkin rates, L2 k+1, H1 k, SUPG norm k); "advective" keeps Pe_h > 1 on every grid
 (SUPG norm k + 1/2; L2 between the SUPG bound k + 1/2 and the best-approximation order
 k + 1, asserted as 0.75 + k +- 0.25 + slack); "transitional" spans Pe_h ~ 0.3 ... 3 over
@@ -12,7 +14,10 @@ its levels (:func:`transitional_case`), where tau changes regime and the SUPG di
 (Hessian) term is of the same size as the advective one: only the envelope of the two
 limits can be asserted (:data:`TRANSITIONAL_NOTES`).
 
-Each ``run(quick)`` returns a :class:`verification.convergence.StudyResult`.
+Each ``run(quick)`` returns a :class:`verification.convergence.StudyResult` with its
+units (SI: x in m, t in s, rho^s in kg/m^3, D in m^2/s, m^f in kg/m^2/s) and its record
+(:func:`verification.convergence.study_provenance`: the case's data, the meshes or steps,
+Newton's tolerances).
 """
 
 from __future__ import annotations
@@ -33,9 +38,10 @@ from verification.convergence import (
     StudyResult,
     interpolant_caps,
     register_study,
+    study_provenance,
+    study_units,
     truncation_caps,
 )
-from verification.provenance import provenance
 
 X1 = ms.coordinates("1d")[0]
 R, Z = ms.coordinates("axisymmetric")
@@ -289,8 +295,38 @@ def peclet_range(problem: so.SoluteProblem) -> tuple[float, float]:
 
 def _solver_settings(prob) -> dict:
     """The solute problem's Newton settings, for the records."""
-    return {k: getattr(prob, k) for k in ("newton_rtol", "newton_atol", "newton_max_iter")
-            if hasattr(prob, k)}
+    out = {"nonlinear": "Newton (reference.fem.newton.newton, line search)",
+           "linear_solver": "SuperLU, MMD ordering on A^T + A (scipy spsolve)",
+           "max_iter": 25}
+    out.update({k: getattr(prob, k) for k in ("newton_rtol", "newton_atol")
+                if hasattr(prob, k)})
+    if out.get("newton_atol") is None:
+        out["newton_atol"] = "newton_rtol x || |J| |u| || (scale-aware)"
+    return out
+
+
+DOMAINS = {"1d": "x in [0, 1] m", "axisymmetric": "(r, z) in [0, 1]^2 m (measure r dr dz)",
+           "3d": "[0, 1]^3 m"}
+MESHES = {"1d": "interval_mesh(n)", "axisymmetric": "rectangle_mesh(n, n), quadrilaterals",
+          "3d": "box_mesh(n), hexahedra"}
+
+
+def case_parameters(case: Case) -> dict:
+    """A manufactured case's data for the records (sympy as text; SI units)."""
+    src = {"michaelis-menten": {"source": "Michaelis-Menten", **MM},
+           "first-order": {"source": "first-order", "k": 2.0},
+           "none": {"source": "none"}}[case.source]
+    out = {"rho_s": str(case.rho_s), "m_f": [str(c) for c in case.m_f],
+           "rho_f": str(case.rho_f), "div_v": str(case.div_v),
+           "D": float(case.D) if not hasattr(case.D, "shape") else str(case.D), **src,
+           "neumann": list(case.neumann),
+           "units": "SI: rho kg/m^3, m^f kg/m^2/s, D m^2/s, k and k_max 1/s"}
+    if case.F is not None:
+        out.update(F=str(case.F), D0=float(case.D0))
+    return out
+
+
+SOLUTE_UNITS = {"": "kg/m^3"}
 
 
 def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
@@ -335,7 +371,8 @@ def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
         # 0.2: pre-asymptotic drift of a three-level fit on these grids. Advective L2: the
         # claim is one-sided, L2 >= k + 1/2 (SUPG theory); k + 1 +- 0.7 accepts
         # [k + 0.3, k + 1.7] = the bound less the same 0.2 slack, with room above for the
-        # superconvergent L2 rates that are common on uniform grids (verification.md)
+        # superconvergent L2 rates that are common on uniform grids (the L2 rate above
+        # the SUPG bound k + 1/2 is often observed higher)
         tolerance = {"L2": 0.2 if regime == "diffusive" else 0.7, "H1": 0.2, "SUPG": 0.2}
     if caps is None:
         # Cea-type cap: the finest-grid error may exceed the nodal interpolant's error in
@@ -356,11 +393,18 @@ def spatial_study(name: str, geometry: str, order: int, regime: str, levels, *,
     result = StudyResult(study=name, equation="stabilizedmassbal", levels=out,
                          expected_order=expected, tolerance=tolerance,
                          finest_cap=caps, refine="h", notes=notes,
-                         provenance=provenance(study=name, geometry=geometry, order=order,
-                                               regime=regime, levels=list(levels), tau=tau,
-                                               form=form, source=case.source,
-                                               neumann=list(case.neumann),
-                                               D=repr(case.D), solver=_solver_settings(prob)))
+                         provenance=study_provenance(
+                             study=name, regime=regime,
+                             parameters={**case_parameters(case), "form": form},
+                             discretisation={"geometry": geometry, "order": order,
+                                             "element": f"P{order} Lagrange",
+                                             "levels": list(levels),
+                                             "levels_are": "elements per direction",
+                                             "mesh": MESHES[geometry],
+                                             "domain": DOMAINS[geometry], "time": "steady",
+                                             "stabilisation": f"SUPG, tau {tau}"},
+                             solver=_solver_settings(prob)),
+                         units=study_units(geometry, SOLUTE_UNITS, out[0].errors))
     if not ok_side:
         result.passed = False
     return result
@@ -433,13 +477,23 @@ def temporal_study(name: str, scheme: str, steps, *, order: int = 2, n_elements:
                        finest_cap=caps, refine="dt",
                        notes=f"{geometry}, P{order}, {n_elements} elements per direction, exact"
                              f" solution in the space; scheme={scheme}, tau={tau}",
-                       provenance=provenance(study=name, geometry=geometry, order=order,
-                                             n_elements=n_elements, scheme=scheme,
-                                             steps=list(steps), t_end=t_end, tau=tau,
-                                             solver=_solver_settings(prob)))
+                       provenance=study_provenance(
+                           study=name,
+                           parameters={**case_parameters(case), "form": "standard"},
+                           discretisation={"geometry": geometry, "order": order,
+                                           "element": f"P{order} Lagrange",
+                                           "n_elements": n_elements,
+                                           "mesh": MESHES[geometry],
+                                           "domain": DOMAINS[geometry], "scheme": scheme,
+                                           "steps": list(steps), "t_end": t_end,
+                                           "dt": [t_end / n for n in steps],
+                                           "stabilisation": f"SUPG, tau {tau}"},
+                           solver=_solver_settings(prob)),
+                       units=study_units(geometry, SOLUTE_UNITS, out[0].errors,
+                                         refine="dt"))
 
 
-# --------------------------------------------------------------------------- audit item 10
+# ------------------------------------------- the original and the standard form (R10)
 
 
 def forms_case(holds: bool) -> Case:

@@ -9,7 +9,8 @@ Geometries:
 
 ``order`` 1 or 2 selects P1/P2 on intervals, Q1/Q2 on quadrilaterals and hexahedra (P1/P2 on
 triangles and tetrahedra when such a mesh is given). The quadrature order is chosen
-explicitly (measured-facts.md: scikit-fem's default for Hex1 is 64 points): exact for the
+explicitly (scikit-fem's default for Hex1 is 64 points, where 8 integrate a Q1 Laplacian
+exactly at 4-15 times less cost): exact for the
 mass matrix of the element on affine cells plus ``extra`` for variable coefficients.
 """
 

@@ -878,7 +878,8 @@ def solute_errors(space: SoluteSpace, u: np.ndarray, *, exact: np.ndarray,
     """L2, H1-seminorm and SUPG-norm errors of u_h against exact values at quadrature points.
 
     |||e|||^2 = |e|_D^2 + sum_K tau_K ||a . grad e||_K^2 + ||sigma^(1/2) e||^2
-    (verification.md), |e|_D^2 = int grad e . D grad e (D isotropic or tensor (dim, dim, e, q)),
+    (the norm of the SUPG error estimates, register R50), |e|_D^2 = int grad e . D grad e
+    (D isotropic or tensor (dim, dim, e, q)),
     with the geometry's measure; the reaction part only when ``sigma`` (the linearised
     reaction coefficient, :func:`reaction_coefficient`, >= 0) is given.
     ``exact`` (e, q), ``grad_exact`` (dim, e, q).

@@ -41,7 +41,8 @@ def fipy_runs(tmp_path_factory):
 
 
 # FiPy's exponential scheme at 243 cells is 1.7e-4 off the exact solution (a source term
-# makes the scheme inexact, measured-facts); 1e-3 is the tolerance a user would state for
+# makes the scheme inexact: without one it is exact at the cell centres of a steady 1D
+# constant-coefficient problem); 1e-3 is the tolerance a user would state for
 # "agrees at this resolution", 6x that error and 1/5 of the 1 % perturbation's 5e-3
 TOL = 1e-3
 

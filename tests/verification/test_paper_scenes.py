@@ -122,6 +122,18 @@ def test_quick_run_writes_every_output(quick_run):
     assert on_disk["provenance"]["scene"] == "constriction-upper"
     assert on_disk["scene"]["parameters"]["model"]["kappa_f"] == {
         "value": 1.0e9, "unit": "Pa", "source": "Table parameters"}
+    # the solver and the mesh that produced the numbers, as the scene file resolved them
+    solver, mesh = on_disk["provenance"]["solver"], on_disk["provenance"]["mesh"]
+    resolved = on_disk["scene"]["parameters"]
+    assert solver["method"] == resolved["solver"]["method"]["value"] == "monolithic"
+    assert solver["linear_solver"] == resolved["solver"]["linear_solver"]["value"]
+    assert solver["rtol"] == resolved["solver"]["rtol"]["value"] == 1e-10
+    for key in ("n_r", "n_z", "order"):
+        assert mesh[key] == resolved["mesh"][key]["value"], key
+    assert mesh["n_elements"] == mesh["n_r"] * mesh["n_z"]
+    dofs_per_node = 2 + 1 + 1                       # u (r, z), rho0^f, p
+    nodes = (mesh["order"] * mesh["n_r"] + 1) * (mesh["order"] * mesh["n_z"] + 1)
+    assert mesh["unknowns"] == dofs_per_node * nodes
     n_steps = 6                                             # quick form: 1.5 s / 0.25 s
     assert len(on_disk["steps"]) == n_steps and all(r["converged"] for r in on_disk["steps"])
     assert len(on_disk["history"]["t"]) == n_steps + 1
@@ -240,10 +252,10 @@ def test_sigkill_then_resume_is_bit_identical(quick_run, tmp_path, mode, at):
 
 # ------------------------------------------------------------------ Table resnorms
 def test_resnorms_quick_splits_as_the_register_says(tmp_path):
-    """The quick S4: the weakly coupled split converges in one pass (register N2: under
-    LB-a the lower-bound mechanics does not read rho0^f), the strong one contracts
-    linearly per pass (R91: ~0.6-0.7 on these coarse meshes, 0.977 printed), and the
-    table is written in the printed layout."""
+    """The quick S4: the weakly coupled split converges in one pass (note N2 of
+    docs/paper-vs-ours.md: under LB-a the lower-bound mechanics does not read rho0^f), the
+    strong one contracts linearly per pass (R91: ~0.6-0.7 on these coarse meshes, 0.977
+    printed), and the table is written in the printed layout."""
     s = run_scene(load_scene("resnorms", quick=True), tmp_path, progress=False)
     (c,) = s["result"]["comparison"]
     assert c["passes_to_tolerance"]["weak"] == 1

@@ -67,7 +67,8 @@ def oracle_failures(headline: dict) -> list[str]:
 
 # ------------------------------------------------------------------ the oracle itself
 def test_oracle_gives_the_printed_values_and_matches_a_numerical_integration():
-    """scenes.md 3.5: +0.04152 (centre), +0.03534 (0.5), +0.009222 (background) at 0.05 s;
+    """The pointwise Michaelis-Menten ODE (no transport, J = 1): +0.04152 (centre, rho^s_0 =
+    1), +0.03534 (0.5), +0.009222 (background) at 0.05 s;
     the closed form (Lambert W) against an ODE integrator; the BE twin converges to it at
     first order."""
     s0 = np.array([1.0, 0.5, 0.05])

@@ -10,8 +10,9 @@ full tendon's top-to-bottom change is twice it), the fluid mass, the bath outflo
 largest change of the current fluid concentration rho^f = rho0^f / J. Per output time: the
 fields (VTU). Headline quantities (``summary.json``): at the figure time (1 s) the vertical
 reference flux M^f . E_Z and the current one m^f . e_z (largest, smallest and where; which
-one the paper's figures show is not printed, N7), rho0^f (largest, smallest and where), and
-the relaxation of the top face after the ramp (figure ``topdisp``).
+one the paper's figures show is not printed: note N7 of docs/paper-vs-ours.md), rho0^f
+(largest, smallest and where), and the relaxation of the top face after the ramp (figure
+``topdisp``).
 """
 
 from __future__ import annotations

@@ -12,9 +12,9 @@ in the hold (``cases.step_starts``). Per case and step: the table in the printed
 first residual of passes >= 2 (least squares, as for the printed data), Newton ratios
 within the passes, passes to the tolerance, and the weak/strong time ratio; next to the
 same figures of the printed table (``verification.resnorms``). Not comparable: absolute
-residuals and seconds (units, norm, mesh, machine; N9), and the pass 1 -> 2 ratio (the
-printed pass-1 first residual carries the load increment on the free dofs; ours is the
-previous equilibrium's, the increment entering through the Dirichlet rows).
+residuals and seconds (units, norm, mesh, machine; register R17), and the pass 1 -> 2
+ratio (the printed pass-1 first residual carries the load increment on the free dofs;
+ours is the previous equilibrium's, the increment entering through the Dirichlet rows).
 """
 
 from __future__ import annotations

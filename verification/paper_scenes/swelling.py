@@ -13,12 +13,13 @@ Equations (section ``swelling``, on Omega_0, unknowns u, rho0^f, p, rho0^c):
 - initial state: rho0^c = 500, rho0^f = 400 = rho0^f_sat, u = 0; bath rho^f = 410 kg/m^3
   on the current boundary (section ``swelling``).
 
-Options (``[model]``; what the paper does not decide, scenes.md section 8.2):
+Options (``[model]``; what the paper does not decide, register R93):
 
 - ``flux_driver``: ``"LB-a"`` p = tr(sigma^c)/3 of ``(equalpr)`` (R14: "the fluid response
   is defined by (equalpr)"); ``"LB-c"`` p = h(J^*) of ``(Pf)``, the fluid's own stress, J^* =
-  det F rho0_sat / rho0^f (N3: the text's "pressure difference, induced by the
-  concentration difference"); the momentum balance is ``(equalpr)`` in both.
+  det F rho0_sat / rho0^f (the text's "pressure difference, induced by the
+  concentration difference"; note N3 of docs/paper-vs-ours.md); the momentum balance is
+  ``(equalpr)`` in both.
 - ``growth``: ``"collagen-only"`` F^g = F^gc (R14: the lower bound's stress does not see the
   fluid); ``"product"`` F^g = F^gc F^gf with F^gf of ``(saturation)`` (R16).
 - ``bath``: ``"current"`` rho^f = 410 on the current boundary as printed (R60): LB-a holds
