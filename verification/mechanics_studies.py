@@ -556,5 +556,64 @@ def run_locking(quick: bool = True) -> StudyResult:
                        units=study_units("3d", {"": "m"}, lv[0].errors))
 
 
+# The paper's fluid bulk modulus kappa_f = 1e9 Pa (Table parameters, kappa_f / kappa^c =
+# 5.1e4). On the growing, half-cavitated manufactured problem of the other studies Newton
+# diverges at this modulus from rest and from the interpolant of the exact u alike (the
+# residual of the interpolant, ~3e5, grows to 1e6-4e7 with chains driven to r/L -> 1 in
+# the iterates: a nearly incompressible problem whose deviatoric Newton steps overshoot
+# into the network's locking), so the paper's modulus is verified on the isochoric case of
+# mech-locking (no fluid stress at the exact solution, so u and b0 do not depend on
+# kappa_f), where the solver converges in 33-40 Newton iterations per level.
+PAPER_KAPPA_LEVELS = ([2, 3, 4], [2, 3, 4, 6])
+
+
+def run_paper_kappa(quick: bool = True, formulation: str = "fbar",
+                    levels=None) -> StudyResult:
+    """F-bar Q1 (or ``formulation``, on ``levels``) at the paper's kappa_f on the isochoric
+    MMS."""
+    from reference.collagen import WormLikeChainNetwork
+    from reference.parameters import TENDON
+
+    kc = WormLikeChainNetwork().bulk_modulus_voigt
+    model = TissueModel(WLCCollagen(), fluid="upper", kappa_f=TENDON.kappa_f,
+                        cavitation=False)
+    case = locking_case()
+    ns = levels or PAPER_KAPPA_LEVELS[0 if quick else 1]
+    lv = []
+    for n in ns:
+        err, solver, sol, wall = solve_mms("3d", 1, "upper", n, model=model, case=case,
+                                           formulation=formulation, **LOCKING_SOLVE)
+        lv.append(Level(h=1.0 / n, dt=None, dofs=solver.n_dofs, errors=err, wall_s=wall))
+    settings = {**SOLVER_SETTINGS, **{k: v for k, v in LOCKING_SOLVE.items()
+                                      if k != "boundary"}}
+    return StudyResult(study="mech-3d-q1-paper-kappa", equation="linearmombalance",
+                       levels=lv, expected_order={"L2": 2.0, "H1": 1.0},
+                       tolerance={"L2": ORDER_TOL, "H1": ORDER_TOL},
+                       finest_cap={k: CAP_FACTOR * v for k, v in
+                                   interpolation_errors("3d", 1, max(ns), case).items()},
+                       notes=f"{formulation} Q1 at the paper's kappa_f = {TENDON.kappa_f:g} Pa "
+                             f"(kappa_f / kappa^c = {TENDON.kappa_f / kc:.2g}) on the "
+                             f"isochoric MMS of mech-locking",
+                       provenance=study_provenance(
+                           parameters={"material": _material(model), "kappa_c": kc,
+                                       "kappa_f": TENDON.kappa_f,
+                                       "fields": _fields_record(case),
+                                       "case": getattr(case, "record", {}),
+                                       "units": "SI: u m, stresses Pa, concentrations "
+                                                "kg/m^3"},
+                           discretisation=_discretisation(
+                               "3d", 1, formulation, ns,
+                               boundary="exact u on the bottom face, the exact traction "
+                                        "P N on the other five",
+                               time=f"static, {LOCKING_SOLVE['n_steps']} load steps"),
+                           solver=settings),
+                       units=study_units("3d", {"": "m"}, lv[0].errors))
+
+
+register_study("mech-3d-q1-paper-kappa", "linearmombalance",
+               "MMS orders at the paper's kappa_f = 1e9 Pa (3D Q1 F-bar, isochoric MMS)")(
+    run_paper_kappa)
+
+
 def main() -> None:   # pragma: no cover - CLI convenience
     print(format_locking_table(locking_table()))

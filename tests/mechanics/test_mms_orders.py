@@ -19,7 +19,7 @@ from .standins import CavitatingFluid, NeoHookeanGrowth
 ORDER_STUDIES = [f"mech-{g}-q{k}-{f}" for g in ("3d", "axi") for k in (1, 2)
                  for f in ("upper", "lower")] + ["mech-axi-q2-upper-cut"] + [
     f"mech-{g}-q2-{f}-fbar" for g in ("3d", "axi") for f in ("upper", "lower")] + [
-    f"mech-axi-q{k}-upper-finite" for k in (1, 2)]
+    f"mech-axi-q{k}-upper-finite" for k in (1, 2)] + ["mech-3d-q1-paper-kappa"]
 
 
 @pytest.mark.parametrize("name", ORDER_STUDIES)
@@ -128,3 +128,11 @@ def test_order_study_full(name):
     """The full forms (more and finer levels); minutes each for 3D."""
     result = load_studies()[name].run(False)
     assert result.passed, "\n" + result.table()
+
+
+def test_paper_kappa_study_rejects_the_locking_plain_formulation():
+    """At the paper's kappa_f = 1e9 Pa plain Q1 locks: its error grows from n = 2 to 3
+    (L2 0.022 -> 0.031, measured), so the study's order test fails (and on n = 4 Newton
+    no longer converges); F-bar passes the same study (test_order_study_quick)."""
+    r = ms.run_paper_kappa(True, "plain", levels=[2, 3])
+    assert not r.passed and r.observed_order["L2"] < 0.0, r.table()
