@@ -4,7 +4,8 @@ Manufactured solutions come from :mod:`mms.fluid_transport` (forcing derived wit
 from the twins of the laws). Nondimensional MMS parameters (D^f = 1, kappa^f = 1,
 rho0_ini = 1, k^f = 0.5) keep every term of the same size, so none is hidden in the
 error; the fields stay compressive (rho > rho0_ini, h < 0) so the cavitation kink is
-never crossed, and the effective diffusivity varies by a factor ~2 (nonlinear).
+never crossed (except in the ``fluid-*-cavitating`` studies), and the effective
+diffusivity varies by a factor ~2 (nonlinear).
 
 Spatial studies are steady (no time error); temporal studies use a field quadratic in
 space on P2 (in the discrete space: no spatial error beyond quadrature).
@@ -19,7 +20,9 @@ Study names: ``fluid-1d-p1-space``, ``fluid-1d-p2-space``, ``fluid-axi-p1-space`
 ``fluid-axi-p2-space``, ``fluid-3d-p1-space``, ``fluid-1d-time-be``,
 ``fluid-1d-time-bdf2``, ``fluid-1d-time-cn``, ``fluid-axi-time-bdf2``, ``fluid-3d-time-bdf2``,
 ``fluid-ref-1d-p1-space``, ``fluid-ref-axi-p1-space``, ``fluid-ref-axi-p2-space``,
-``collagen-time-be``, ``collagen-time-bdf2``, ``collagen-time-cn``.
+``collagen-time-be``, ``collagen-time-bdf2``, ``collagen-time-cn``, and across the
+cavitation switch (stress evaluated at the dofs, see the section "crossing the cavitation
+switch") ``fluid-1d-p1-cavitating``, ``fluid-1d-p2-cavitating``, ``fluid-axi-p1-cavitating``.
 """
 
 from __future__ import annotations
@@ -49,12 +52,15 @@ from reference.transport.fluid import (
 )
 from verification.convergence import (
     Level,
+    study_provenance,
+    study_units,
     StudyResult,
     interpolant_caps,
     register_study,
+    study_provenance,
+    study_units,
     truncation_caps,
 )
-from verification.provenance import provenance
 
 MMS_PARAMS = {"D_f": 1.0, "kappa_f": 1.0, "rho0_f_ini": 1.0, "k_f": 0.5}
 
@@ -141,11 +147,114 @@ def case_3d(steady: bool = True) -> Case:
                 lambda n: box_mesh(n))
 
 
+# The cavitation switch inside the domain (studies fluid-*-cavitating, see the section
+# "crossing the cavitation switch" below for the analysis): rho^f - rho0_ini changes sign
+# on the surface s = 0, s = x - 0.43 (1D) or (r^2 + z)/2 - 0.43 (axisymmetric; r^2 keeps
+# the field axis-regular, d rho/dr = 0 on r = 0, where the first attempt's (r + z)/2 made
+# the forcing singular like 1/r), which cuts elements of every mesh used. Where
+# rho^f < rho0_ini the fluid is cavitated (``(cavitation)``): h = 0, no flux, and the
+# balance is the algebraic rho div v - pi^f = f.
+CAVITATION_SURFACE = sp.Rational(43, 100)
+
+CAVITATION_JUMP = sp.Rational(1, 20)
+"""rho^f drops by 0.05 rho0_ini across the switch onto the cavitated side. A weak solution
+needs only h(rho) in H^1 and a continuous flux (both zero at s = 0 with the cube); rho
+itself may jump there (no flux acts on the cavitated side). Without the jump the
+multiplier of the free-boundary problem, c (rho0_ini - rho) on the cavitated side,
+vanishes like |s|^3 at the free boundary (a degenerate free boundary), and a perturbation
+of size e of the data moves the discrete free boundary by up to ~(e / multiplier)^(1/2)
+into the cavitated side: measured, the 1D P1 n = 16 discrete solution active down to
+x = 0.06 (rho error 0.1) when the forcing too is taken at the nodes, and with the
+forcing at the quadrature points the coarsest levels' errors at :data:`CAVITATED_POINTS`
+off their asymptote (fitted orders 2.8 (P2), 3.8 (axisymmetric) against 2). With the jump
+the multiplier is at least c 0.05 > 0."""
+
+
+def case_cavitating(geometry: str, *, jump=CAVITATION_JUMP) -> Case:
+    """:func:`case_1d` / :func:`case_axi` with the field crossing the cavitation switch:
+    rho^f - rho0_ini = 2 s^3 on the compressed side s >= 0 and 2 s^3 - ``jump`` on the
+    cavitated side (see :data:`CAVITATION_JUMP`; ``jump=0``: a continuous field, in 1D the
+    first attempt's, whose free boundary is degenerate)."""
+    base = {"1d": case_1d, "axisymmetric": case_axi}[geometry]()
+    if geometry == "1d":
+        s = base.coords[0] - CAVITATION_SURFACE
+    else:
+        r, z = base.coords
+        s = (r**2 + z) / 2 - CAVITATION_SURFACE
+    u = sp.Piecewise((1 + 2 * s**3, s >= 0), (1 - sp.sympify(jump) + 2 * s**3, True))
+    return Case(base.name + "-cavitating", base.geometry, base.coords, base.F, u, base.div_v,
+                base.dirichlet, base.neumann, base.mesh)
+
+
+def cavitating_manufactured(case: Case, params: dict = MMS_PARAMS, **kw):
+    """The manufactured solution of a :func:`case_cavitating` case: the two branches of
+    its piecewise field built separately by :func:`mms.fluid_transport.fluid_manufactured`
+    (each with the cavitation switch in the law, on its own side of it: rho >= rho0_ini
+    on s >= 0, < rho0_ini on s < 0) and joined at s = 0 (nested sympy Piecewise
+    conditions do not lambdify)."""
+    from mms.fluid_transport import ManufacturedFluid
+
+    mk = lambda u: fluid_manufactured(u, case.F, case.coords, t_sym, geometry=case.geometry,
+                                      div_v=case.div_v, **params, **kw)
+    if not isinstance(case.u, sp.Piecewise):       # jump 0: one smooth field
+        return mk(case.u)
+    (ua, _), (uc, _) = case.u.args
+    ma, mc = mk(ua), mk(uc)
+
+    def join(fa, fc, vector=False):
+        def f(x, *a):
+            on = _switch_distance(case.geometry, x) >= 0
+            return np.where(on, fa(x, *a), fc(x, *a))
+        return f
+
+    forcing = join(ma.forcing, mc.forcing)
+    return ManufacturedFluid(
+        u=join(ma.u, mc.u), grad_u=join(ma.grad_u, mc.grad_u),
+        forcing=forcing, flux=join(ma.flux, mc.flux),
+        normal_flux=lambda x, nrm, tt: np.where(_switch_distance(case.geometry, x) >= 0,
+                                                ma.normal_flux(x, nrm, tt),
+                                                mc.normal_flux(x, nrm, tt)),
+        F=ma.F, J=ma.J, div_v=ma.div_v,
+        exprs={"u": case.u, "compressed": ma.exprs, "cavitated": mc.exprs})
+
+
+FLUID_UNITS = {"": "kg/m^3"}          # the unknown rho^f (or rho0^f), kg/m^3
+MESHES = {"1d": "interval_mesh(n), x in [0, 1] m",
+          "axisymmetric": "rectangle_mesh(n, n), (r, z) in [0, 1]^2 m (measure r dr dz)",
+          "3d": "box_mesh(n), [0, 1]^3 m"}
+NEWTON = {"nonlinear": "Newton, consistent Jacobian, line search (reference.fem.newton)",
+          "linear_solver": "SuperLU, MMD ordering on A^T + A (scipy spsolve)",
+          "rtol": 1e-12, "atol": "rtol x || |J| |u| || over the free rows (scale-aware)",
+          "max_iter": 30}
+"""The fluid solves' Newton settings (``steady_state`` / ``march``: rtol 1e-12, the
+absolute tolerance rtol times the residual's scale), for the records."""
+
+
+def case_parameters(case: Case, params: dict = MMS_PARAMS, **build_kw) -> dict:
+    """A manufactured case's data for the records (sympy as text; SI units)."""
+    return {"case": case.name, **params, "F": str(case.F), "rho_f": str(case.u),
+            "div_v": str(case.div_v),
+            "configuration": build_kw.get("configuration", "current"),
+            "reading": build_kw.get("reading", "energy"),
+            "solver_reading": build_kw.get("solver_reading"),
+            "stress": build_kw.get("stress", "quadrature"),
+            "reaction": build_kw.get("reaction", "consistent"),
+            "units": "SI: rho kg/m^3, D_f s, kappa_f Pa, k_f 1/s"}
+
+
 def build(case: Case, n: int, order: int, *, configuration: str = "current",
           mms_mobility=None, solver_mobility=None, reading: str = "energy",
-          solver_reading: str | None = None, params: dict = MMS_PARAMS, ms=None):
+          solver_reading: str | None = None, params: dict = MMS_PARAMS, ms=None,
+          stress: str = "quadrature", reaction: str = "consistent",
+          solver_cavitation: bool = True, lumped: bool = False):
     """The manufactured solution, the mesh basis and the discrete problem of ``case``
-    (``ms``: a manufactured solution already built for this case, to skip sympy)."""
+    (``ms``: a manufactured solution already built for this case, to skip sympy).
+
+    ``stress``, ``reaction``, ``lumped``: the solver's discretisation options
+    (``reference.transport.fluid.STRESS_EVALUATIONS`` / ``REACTION_QUADRATURES``, the
+    lumped time mass);
+    ``solver_cavitation=False`` (a negative control) drops the cavitation switch from the
+    solver's law only (the manufactured solution keeps it)."""
     kw = {} if mms_mobility is None else {"mobility": mms_mobility}
     if ms is None:
         ms = fluid_manufactured(case.u, case.F, case.coords, t_sym, geometry=case.geometry,
@@ -154,7 +263,7 @@ def build(case: Case, n: int, order: int, *, configuration: str = "current",
     mesh = case.mesh(n)
     basis = scalar_basis(mesh, order)
     law = fluid_stress_law(rho0_f_ini=params["rho0_f_ini"], kappa_f=params["kappa_f"],
-                           reading=solver_reading or reading)
+                           reading=solver_reading or reading, cavitation=solver_cavitation)
     ddofs = np.flatnonzero(case.dirichlet(basis.doflocs))
     # boundary facets that are Neumann: facet midpoints
     bf = mesh.boundary_facets()
@@ -165,7 +274,8 @@ def build(case: Case, n: int, order: int, *, configuration: str = "current",
     common = {"F": ms.F, "D_f": params["D_f"], "law": law, "forcing": ms.forcing,
                   "dirichlet_dofs": ddofs, "dirichlet_value": ms.u,
                   "neumann": [(nf, ms.normal_flux)] if nf.size else None,
-                  "mobility": solver_mobility}
+                  "mobility": solver_mobility, "stress": stress, "reaction": reaction,
+                  "lumped": lumped}
     if configuration == "current":
         src = first_order_sink(J=ms.J, rho0_f_ini=params["rho0_f_ini"], k_f=params["k_f"])
         prob = current_configuration_problem(basis, case.geometry, div_v=ms.div_v,
@@ -211,7 +321,256 @@ def space_study(case: Case, order: int, ns, *, study: str, expected=None, caps=N
                        caps, "h",
                        notes=f"{case.name} P{order}, steady MMS; Newton residual norms of the "
                              f"finest level: {[f'{r:.2e}' for r in newton_info[-1]]}",
-                       provenance=provenance(case=case.name, order=order, params=MMS_PARAMS))
+                       provenance=study_provenance(
+                           parameters=case_parameters(case, **build_kw),
+                           discretisation={"geometry": case.geometry, "order": order,
+                                           "element": f"P{order} Lagrange",
+                                           "levels": sorted(ns),
+                                           "levels_are": "elements per direction",
+                                           "mesh": MESHES[case.geometry], "time": "steady",
+                                           "newton_guess": guess},
+                           solver=NEWTON),
+                       units=study_units(case.geometry, FLUID_UNITS, levels[0].errors))
+
+
+# --------------------------------------------------------------------------- crossing the
+# cavitation switch
+#
+# Why the default discretisation cannot be verified across the switch (measured on the
+# first attempt's field, rho - rho0_ini = 2 s^3 throughout, s = x - 0.43, 1D, with the
+# quadrature-point stress of every other study): the flux K h'(rho_q) grad rho_q is
+# evaluated at quadrature points, and h' jumps from -kappa rho0_ini / rho^2 to 0 at
+# rho0_ini, so the discrete residual JUMPS (by w_q a K h' grad rho_q . grad phi_i) whenever
+# a quadrature point's rho crosses rho0_ini. The steady discrete problem is then a
+# discontinuous system: holding the cavitation pattern of the quadrature points fixed (a
+# smooth problem), solving it and keeping the patterns its own solution reproduces, P1 has
+# 2, 3, 0, 3 roots with a cavitated interval [0, x*) at n = 8, 16, 32, 64 (x* from 0.35 to
+# 0.49, exact 0.43); at n = 32 Newton converges (|R| = 3e-14, cond J = 3e4, every
+# eigenvalue of (J, M) with Re >= 0.51: a stable equilibrium of the semi-discrete flow
+# too) to a root with a dip to rho = 0.56 at x = 0.4375 (L2 error 6.5e-2, H1 3.6); P2 has
+# none at n = 8, 16, 32 (none either among the 2^15 patterns of the band |rho - 1| < 3e-3
+# at n = 16), hence Newton's no-convergence there. The continuous problem is well posed
+# (c rho - div(K grad Phi(rho)) = g, Phi = -h nondecreasing, c = k^f + div v > 0: unique,
+# Brezis & Strauss 1973): the ill-posedness is the discretisation's.
+#
+# The studies therefore use the solver's options stress="nodal" (K grad I_h h(u): the law
+# at the dofs, the gradient of its interpolant; the paper's m = k grad h) and
+# reaction="lumped" (src - u div v by nodal quadrature; the manufactured forcing stays at
+# the quadrature points), with which the steady system is
+#     F(u) = A Phi(u) + D u - b = 0,   A = stiffness (SPD on the free dofs), D = diag(m c) > 0,
+# continuous and piecewise smooth in u. It has exactly one solution: F(u1) - F(u2) =
+# (A S + D)(u1 - u2) with S = diag(secant slopes of Phi) >= 0, and A S + D = (A E + I) D,
+# E = S D^-1 >= 0 diagonal, A E has the eigenvalues of E^1/2 A E^1/2 >= 0, so A S + D is
+# nonsingular; existence from continuity and |F(u)| >= min D |u| - |A| kappa (Phi bounded
+# by kappa). For P1 in 1D A is also an M-matrix with zero column sums, and then (the
+# discrete L1 contraction, as Brezis-Strauss's) sum_j m_j c_j |u_j - rho(x_j)| <=
+# ||F(I_h rho)||_1, the residual of the exact field's interpolant.
+#
+# The field (:func:`case_cavitating`): rho - rho0_ini = 2 s^3 on the compressed side (h is
+# C^2, the flux C^1 and zero on the switch, as a weak solution needs) and 2 s^3 - 0.05 on
+# the cavitated side (:data:`CAVITATION_JUMP`: a nondegenerate multiplier, see there).
+# What converges at which order:
+# - the stress h (the unknown of the monotone-graph problem -div K grad psi + c beta(psi)
+#   = g, beta = Phi^-1 on psi > 0 and (0, rho0_ini] at psi = 0, an obstacle-type
+#   variational inequality): H1 order p (Falk 1974, P1 obstacle problem; P2 too as the
+#   stress is C^2 with a bounded third derivative, so the best approximation is O(h^2))
+#   and L2 order p + 1 (P1: the maximum-norm O(h^2 |log h|) of maximum-principle P1
+#   discretisations of such problems, Nitsche 1977, Baiocchi 1977; P2: the best-
+#   approximation order, no duality argument exists for variational inequalities).
+#   Measured 2.00 / 1.00 at every level n = 8 to 512 (1D P1), 2.00 / 1.00 (axisymmetric
+#   Q1, n = 8 to 64), 3.0 / 2.0 (1D P2; the L2 pairs scatter 2.4 to 3.4 below 1e-7);
+# - rho in the cavitated region, away from the switch and the boundary: the rows there
+#   are the algebraic balance alone, so O(h^2) (:data:`CAVITATED_POINTS`);
+# - rho near the free boundary is the multiplier of the variational inequality: a node
+#   next to the discrete free boundary has u_j = (b_j - (A Phi(u))_j) / (m_j c_j), the
+#   neighbour's stress error amplified by K / (c h^2) (measured on the first attempt's
+#   field: an O(h) error on that layer of nodes, rho L2 ~3/2, H1 ~1/2 on average, erratic
+#   per level; with the jump, rho's global L2 / H1 are those of interpolating a jump,
+#   ~1/2 / ~-1/2). Reported, not asserted.
+# Newton from the constant mean fails on the finer levels (1D P1 n >= 128, P2 n = 128,
+# axisymmetric n = 32: cycling between the two branches at the nodes next to the free
+# boundary, whose rows amplify a step by K / (c h^2)); from the interpolant it converges
+# on every level tried; :func:`steady_by_continuation` from the interpolant is used.
+def steady_by_continuation(prob, u0: np.ndarray, *, dt0: float = 1e-3, growth: float = 2.0,
+                           max_steps: int = 200, rtol: float = 1e-12):
+    """The steady state of ``prob`` by pseudo-transient continuation: backward-Euler steps
+    of M du/dt = G(u) from ``u0`` (dt0, then dt x ``growth`` after each converged step, a
+    failed step retried with dt / 4), stopped once the steady residual is below the steady
+    solve's own tolerance (rtol x residual scale), then :func:`steady_state` from there
+    (the returned result, its residual norms those of that last solve). The route does
+    not select the root when the steady system has one (see above); it only makes Newton
+    converge. Raises NewtonError after ``max_steps`` steps."""
+    from reference.fem.newton import NewtonError
+
+    u, dt = np.array(u0, dtype=float), dt0
+    d = prob.dirichlet_dofs
+    if d.size:
+        u[d] = prob.dirichlet(0.0)
+    steady = prob.step(u, dt=np.inf, t_new=0.0, scheme="steady")
+    for _ in range(max_steps):
+        if np.linalg.norm(steady.residual(u)) <= rtol * steady.scale(u):
+            break
+        try:
+            u = prob.step(u, dt=dt, t_new=0.0, scheme="be").solve(u, rtol=rtol).x
+            dt *= growth
+        except NewtonError:
+            dt /= 4.0
+    else:
+        raise NewtonError(f"continuation: steady residual not reached in {max_steps} steps",
+                          [float(np.linalg.norm(steady.residual(u)))])
+    return steady_state(prob, u, t=0.0, rtol=rtol)
+
+
+CAVITATING_NORMS = ("h_L2", "h_H1", "rho_cav_max")
+"""The asserted norms of the cavitating studies: the fluid stress h (Pa) in L2 and H1 over
+the domain, and rho^f's largest nodal error at :data:`CAVITATED_POINTS`, where the balance
+is the algebraic c rho = g."""
+
+CAVITATED_POINTS = {"1d": ((0.125,), (0.25,)), "axisymmetric": ((0.25, 0.25),)}
+"""Fixed points deep in the cavitated region (s = -0.305, -0.18; s = -0.27), nodes of every
+mesh used (n a multiple of 8 in 1D, 4 axisymmetric), off the axis and the Neumann face.
+Their neighbours are cavitated on every mesh (s < -0.05 for the farthest, rho <= 0.95), so
+their rows are m_j c_j u_j = int g phi_j a dx alone, g = f + k^f rho0_ini / J the
+algebraic balance's data: u_j is the phi_j a-weighted mean of g over c_j, O(h^2) from
+rho(x_j) for P1 and P2 alike (the second moment of phi_j; the first vanishes off the
+boundary, and for the axis-regular axisymmetric field g_r = O(r))."""
+
+
+def _switch_distance(geometry: str, x: np.ndarray) -> np.ndarray:
+    """s(x) of :func:`case_cavitating` (points (dim, ...))."""
+    c = float(CAVITATION_SURFACE)
+    return x[0] - c if geometry == "1d" else (x[0] ** 2 + x[1]) / 2 - c
+
+
+def cavitated_point_dofs(geometry: str, basis) -> np.ndarray:
+    """The dofs at :data:`CAVITATED_POINTS` (ValueError if one is not a node)."""
+    out = []
+    for p in CAVITATED_POINTS[geometry]:
+        hit = np.flatnonzero(np.all(np.isclose(basis.doflocs, np.array(p)[:, None],
+                                               atol=1e-12), axis=0))
+        if hit.size != 1:
+            raise ValueError(f"{p} is not a node of this mesh")
+        out.append(int(hit[0]))
+    return np.array(out)
+
+
+def cavitating_study(case: Case, order: int, ns, *, study: str, caps=None,
+                     **build_kw) -> StudyResult:
+    """Steady MMS crossing the cavitation switch (see the section comment above).
+
+    Discretisation: ``stress="nodal"``, ``reaction="lumped"`` (and the lumped time mass of
+    the continuation), unless ``build_kw`` says otherwise (the negative controls);
+    Newton by :func:`steady_by_continuation` from the nodal interpolant of the exact field
+    (the steady system has one solution, so the start selects nothing; from the constant
+    mean the continuation also converges, measured, at ~10x the cost: 555 Newton
+    iterations against 34 on the axisymmetric n = 32 mesh).
+    Asserted (:data:`CAVITATING_NORMS`), expected orders and why:
+    - h_L2 p + 1, h_H1 p: the stress is the unknown of the monotone-graph problem (the
+      section comment; Falk 1974 H1, the maximum-norm estimates for L2);
+    - rho_cav_max 2 (every p): the rows at :data:`CAVITATED_POINTS` are the algebraic balance
+      alone, u_j the phi_j-weighted mean of g over c_j.
+    Reported, not asserted: rho_L2, rho_H1 (those of interpolating the jump, ~1/2, ~-1/2)
+    and, in the notes, rho_l1 = sum_j m_j c_j |u_j - rho(x_j)| with its bound
+    ||F(I_h rho)||_1 per level (the L1 contraction; a test checks the bound in 1D P1).
+    Caps (a priori, from the exact field on the finest mesh): h_L2, h_H1 10 x the nodal
+    interpolant's error (the registered convention); rho_cav_max 10 x max over those points
+    of |(int g phi_j a) / (m_j c_j) - rho(x_j)|, the error their rows predict.
+    Tolerance 0.25 (the default)."""
+    kw = {"stress": "nodal", "reaction": "lumped", "lumped": True, **build_kw}
+    law = fluid_stress_law(rho0_f_ini=MMS_PARAMS["rho0_f_ini"], kappa_f=MMS_PARAMS["kappa_f"])
+    levels, notes, bounds, l1s = [], [], [], []
+    ms, interp = cavitating_manufactured(case), None
+    for n in sorted(ns):
+        t0 = time.perf_counter()
+        ms, basis, prob = build(case, n, order, ms=ms, **kw)
+        exact = ms.u(basis.doflocs, 0.0)
+        res = steady_by_continuation(prob, exact)
+        u = res.x
+        rho = lambda x, m=ms: m.u(x, 0.0)
+        grho = lambda x, m=ms: m.grad_u(x, 0.0)
+        hx = lambda x, m=ms: law.h(m.u(x, 0.0))
+        ghx = lambda x, m=ms: law.dh(m.u(x, 0.0)) * m.grad_u(x, 0.0)
+        err = scalar_errors(basis, u, rho, grho, case.geometry)
+        eh = scalar_errors(basis, law.h(u), hx, ghx, case.geometry)
+        deep = cavitated_point_dofs(case.geometry, basis)
+        predicted = _algebraic_row_values(prob, ms, u)
+        free = np.setdiff1d(np.arange(basis.N), prob.dirichlet_dofs)
+        mc = -_lumped_reaction_weights(prob, u)
+        l1 = float(np.sum(mc[free] * np.abs(u - exact)[free]))
+        steady = prob.step(exact, dt=np.inf, t_new=0.0, scheme="steady")
+        tau = float(np.sum(np.abs(steady.residual(exact)[free])))
+        bounds.append(tau)
+        l1s.append(l1)
+        interp = {**{f"h_{k}": v for k, v in scalar_errors(basis, law.h(exact), hx, ghx,
+                                                          case.geometry).items()},
+                  "rho_cav_max": float(np.max(np.abs(predicted - exact)[deep]))}
+        levels.append(Level(mesh_size(basis.mesh), None, basis.N,
+                            {"h_L2": eh["L2"], "h_H1": eh["H1"],
+                             "rho_cav_max": float(np.max(np.abs(u - exact)[deep])),
+                             "rho_L2": err["L2"], "rho_H1": err["H1"]},
+                            time.perf_counter() - t0))
+        notes.append(f"n={n}: rho_l1 {l1:.2e} <= ||F(I_h rho)||_1 {tau:.2e}")
+    expected = {"h_L2": order + 1.0, "h_H1": float(order), "rho_cav_max": 2.0}
+    tol = {k: 0.25 for k in expected}
+    if caps is None:
+        caps = interpolant_caps({k: interp[k] for k in expected})
+    result = StudyResult(
+        study, "massbalcurr", levels, expected, tol, caps, "h",
+        notes=f"{case.name} P{order}, steady MMS across the cavitation switch, stress "
+              f"{kw['stress']}, reaction {kw['reaction']}; rho_L2, rho_H1 (and rho_l1, "
+              f"below) not asserted; " + "; ".join(notes),
+        provenance=study_provenance(
+            study=study, case=case.name,
+            parameters={**MMS_PARAMS, "cavitation_surface": float(CAVITATION_SURFACE),
+                        "cavitation_jump": float(sp.simplify(case.u.args[0][0]
+                                                             - case.u.args[1][0]))
+                        if isinstance(case.u, sp.Piecewise) else 0.0,
+                        "solver_cavitation": kw.get("solver_cavitation", True)},
+            discretisation={"geometry": case.geometry, "order": order,
+                            "element": f"P{order} Lagrange" if case.geometry == "1d"
+                            else f"Q{order} Lagrange", "levels": list(sorted(ns)),
+                            "levels_are": "elements per direction", "time": "steady",
+                            "stress": kw["stress"], "reaction": kw["reaction"]},
+            solver={"method": "backward-Euler pseudo-transient continuation (lumped mass, "
+                              "dt 1e-3 doubling) from the interpolant, then Newton",
+                    "newton_rtol": 1e-12, "linear": "sparse LU"}),
+        units=study_units(case.geometry, {"h": "Pa", "rho_cav": "kg/m^3", "rho": "kg/m^3"},
+                          levels[0].errors))
+    result.l1_errors, result.l1_bounds = l1s, bounds   # the L1-contraction test (not JSON)
+    return result
+
+
+def _algebraic_row_values(prob, ms, u: np.ndarray) -> np.ndarray:
+    """(int g phi_j a dx) / (m_j c_j) at every dof: the value a row with no stress in it
+    gives, g = f + (src - u dsrc) (the u-independent part of the zeroth-order terms: here
+    f + k^f rho0_ini / J). From the data alone (``u`` only fixes the linearisation point
+    of a nonlinear source; this source is affine)."""
+    from skfem import LinearForm
+
+    xq = prob.x
+    uq = np.asarray(prob.basis.interpolate(u))
+    f = ms.forcing(xq, 0.0)
+    if prob.source is not None:
+        src, dsrc = prob.source(uq, xq, 0.0)
+        f = f + src - uq * dsrc
+
+    @LinearForm
+    def load(v, w):
+        return w["g"] * v * w["a"]
+
+    b = load.assemble(prob.basis, g=f, a=prob.weight)
+    return b / -_lumped_reaction_weights(prob, u)
+
+
+def _lumped_reaction_weights(prob, u: np.ndarray) -> np.ndarray:
+    """-(m_j c_j): the u-derivative of the nodal zeroth-order terms m_j (src - u div v)
+    (whatever the problem's own ``reaction``: the weights of the l1 norm)."""
+    xn = prob.basis.doflocs
+    m = np.asarray(prob.mass_matrix().sum(axis=1)).ravel()
+    dv = np.zeros(u.shape) if prob.div_v is None else np.broadcast_to(
+        np.asarray(prob.div_v(xn, 0.0), dtype=float), u.shape)
+    dsrc = np.zeros(u.shape) if prob.source is None else prob.source(u, xn, 0.0)[1]
+    return m * (dsrc - dv)
 
 
 def time_study(scheme: str, dts, *, study: str, n: int = 8, t_end: float = 1.0,
@@ -245,7 +604,16 @@ def time_study(scheme: str, dts, *, study: str, n: int = 8, t_end: float = 1.0,
     return StudyResult(study, equation, levels, {"L2": p, "H1": p},
                        {"L2": 0.15, "H1": 0.15}, caps, "dt",
                        notes=f"{geometry} P2 n={n}, field quadratic in space, scheme {scheme}",
-                       provenance=provenance(scheme=scheme, params=MMS_PARAMS))
+                       provenance=study_provenance(
+                           parameters=case_parameters(case, **build_kw),
+                           discretisation={"geometry": geometry, "order": 2,
+                                           "element": "P2 Lagrange", "n_elements": n,
+                                           "mesh": MESHES[geometry], "scheme": scheme,
+                                           "dt": list(dts), "t_end": t_end,
+                                           "steps": [round(t_end / dt) for dt in dts]},
+                           solver=NEWTON),
+                       units=study_units(geometry, FLUID_UNITS, levels[0].errors,
+                                         refine="dt"))
 
 
 def _time_caps(case: Case, basis, *, order: int, t_end: float, dt: float) -> dict:
@@ -271,6 +639,29 @@ def _time_caps(case: Case, basis, *, order: int, t_end: float, dt: float) -> dic
 # --------------------------------------------------------------------------- registry
 # caps: every registered study leaves ``caps`` None, so they are the a-priori bounds of
 # space_study / time_study / collagen_time_study, computed from the exact solution
+
+
+@register_study("fluid-1d-p1-cavitating", "massbalcurr",
+                "steady MMS crossing the cavitation switch (x = 0.43), 1D P1, nodal stress")
+def fluid_1d_p1_cavitating(quick: bool = True) -> StudyResult:
+    ns = (8, 16, 32, 64) if quick else (8, 16, 32, 64, 128, 256, 512)
+    return cavitating_study(case_cavitating("1d"), 1, ns, study="fluid-1d-p1-cavitating")
+
+
+@register_study("fluid-1d-p2-cavitating", "massbalcurr",
+                "steady MMS crossing the cavitation switch (x = 0.43), 1D P2, nodal stress")
+def fluid_1d_p2_cavitating(quick: bool = True) -> StudyResult:
+    ns = (4, 8, 16, 32) if quick else (4, 8, 16, 32, 64, 128, 256)
+    return cavitating_study(case_cavitating("1d"), 2, ns, study="fluid-1d-p2-cavitating")
+
+
+@register_study("fluid-axi-p1-cavitating", "massbalcurr",
+                "steady MMS crossing the cavitation switch ((r^2 + z)/2 = 0.43), axisymmetric "
+                "Q1, nodal stress")
+def fluid_axi_p1_cavitating(quick: bool = True) -> StudyResult:
+    ns = (8, 16, 32) if quick else (8, 16, 32, 64)
+    return cavitating_study(case_cavitating("axisymmetric"), 1, ns,
+                            study="fluid-axi-p1-cavitating")
 
 
 @register_study("fluid-1d-p1-space", "massbalcurr", "steady MMS, 1D P1, L2 2 / H1 1")
@@ -547,6 +938,23 @@ def swelling_problem(*, n: int = 32, geometry: str = "radial", k_f: float | None
 
 
 # --------------------------------------------------------------------------- collagen
+def collagen_parameters(law: str, t_end: float) -> dict:
+    """The collagen study's data for the records (SI units)."""
+    from reference.parameters import SWELLING, TENDON
+
+    if law == "first_order":
+        out = {"law": law, "k_f": SWELLING.k_f, "rho0_f_ini": SWELLING.rho0_f_ini,
+               "driver": "rho0^f(t) = 400 + a 10 (1 - exp(-t/5)) kg/m^3, a = 0.5, 1, 2"}
+    else:
+        out = {"law": law, "J": 1.05, "rho_cell": TENDON.rho_cell, "k_max": TENDON.k_max,
+               "rho_s_m": TENDON.rho_s_m,
+               "driver": "rho^s(t) = 0.05 + 0.95 exp(-t/4) kg/m^3"}
+    out.update(rho0_c_ini=SWELLING.rho0_c_ini, t_end=t_end,
+               error="max |rho0^c(t_end) - exact| / (amplitude x the exact gain)",
+               units="SI: concentrations kg/m^3, rates 1/s, t s; the error is relative")
+    return out
+
+
 def collagen_time_study(scheme: str, dts, *, study: str, law: str = "first_order",
                         caps=None, t_end: float = 20.0, lag_source: bool = False) -> StudyResult:
     """d rho0^c/dt = Pi^c with a prescribed driver; exact rho0^c by sympy integration.
@@ -612,7 +1020,18 @@ def collagen_time_study(scheme: str, dts, *, study: str, law: str = "first_order
     return StudyResult(study, "massbalance1", levels, {"max": p}, {"max": 0.1}, caps,
                        "dt", notes=f"collagen, {law} source, scheme {scheme}, t_end {t_end} s; "
                                    f"exact gain {exact_gain:.6g} kg/m^3",
-                       provenance=provenance(scheme=scheme, law=law))
+                       provenance=study_provenance(
+                           parameters=collagen_parameters(law, t_end),
+                           discretisation={"scheme": scheme, "dt": list(dts),
+                                           "t_end": t_end,
+                                           "steps": [round(t_end / dt) for dt in dts],
+                                           "points": "3 (a batch with amplitudes "
+                                                     f"{amp.tolist()})"},
+                           solver={"solver": "integrate_collagen: each step's update is "
+                                             "closed-form (Pi^c does not depend on "
+                                             "rho0^c): no iteration",
+                                   "tolerance": None}),
+                       units=study_units("1d", {"": "1"}, ["max"], refine="dt"))
 
 
 # caps: the a-priori truncation bound of collagen_time_study (caps None)

@@ -601,6 +601,7 @@ def _mechanics_exporters() -> dict:
     for k in (1, 2):
         out[f"mech-axi-q{k}-upper-finite"] = ("axisymmetric", "upper", {"finite": True})
     out["mech-locking"] = ("3d", "upper", {"locking": True})
+    out["mech-3d-q1-paper-kappa"] = ("3d", "upper", {"locking": True})   # the same case
     return {n: ("mechanics", functools.partial(_mechanics, n, g, f, **kw))
             for n, (g, f, kw) in out.items()}
 
@@ -754,6 +755,12 @@ NOT_EXPORTABLE = {
                            "are local variables of verification.fluid_studies."
                            "collagen_time_study (no module-level sympy object to import)")
     for s in ("be", "bdf2", "cn")}
+NOT_EXPORTABLE.update({
+    f"fluid-{g}-cavitating": ("a piecewise field (rho^f drops by 0.05 across the cavitation "
+                              "switch): its two branches are manufactured separately and "
+                              "joined numerically (verification.fluid_studies."
+                              "cavitating_manufactured); no single sympy expression")
+    for g in ("1d-p1", "1d-p2", "axi-p1")})
 
 
 @functools.cache

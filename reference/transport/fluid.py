@@ -77,6 +77,26 @@ from reference.validation import ConcentrationError  # noqa: F401 (re-exported h
 
 SCHEMES = (*timeint.SCHEMES, "steady")
 
+STRESS_EVALUATIONS = ("quadrature", "nodal")
+"""Where the fluid stress h of the flux K grad h is evaluated: "quadrature" (default)
+h'(rho_q) grad rho_q at the quadrature points; "nodal" K grad I_h h(u s), the interpolant of
+the nodal stresses (the group / product finite element of the Kirchhoff variable h). The
+law h is the same; across the cavitation switch h' jumps (kappa^f rho0_ini / rho^2 to 0),
+so the "quadrature" residual jumps whenever a quadrature point's rho crosses rho0_ini
+(wherever grad rho_q != 0), while the "nodal" residual is continuous and piecewise smooth
+in u (the kink of h at each dof): see verification/fluid_studies.py, the cavitating
+studies, for what the jump does to the steady discrete problem."""
+
+REACTION_QUADRATURES = ("consistent", "lumped")
+"""The u-dependent zeroth-order terms src(u) - u div v: "consistent" (default) at the
+quadrature points; "lumped" at the dofs weighted by the mass matrix's row sums (nodal
+quadrature: the trapezoidal rule for P1/Q1, Simpson's for P2/Q2); a given forcing stays
+at the quadrature points either way. With stress="nodal" and reaction="lumped" the steady
+residual is A Phi(u) + m (u div v - src(u)) - data, Phi = -h nondecreasing, A the
+stiffness (symmetric positive definite on the free dofs): for an affine src with
+div v - dsrc > 0 it has exactly one root (verification/fluid_studies.py, the cavitating
+studies)."""
+
 EQUATIONS = (
     Equation("massbalcurr", "fluid mass balance, current configuration, Galerkin FE + Newton",
              "fluid.current_configuration_problem", reading="R60"),
@@ -206,14 +226,26 @@ class MassBalance:
     dirichlet_value: Callable[[np.ndarray, float], np.ndarray] | None = None
     neumann: list = field(default_factory=list)   # [(FacetBasis, weight (e,q), q_n(x, n, t))]
     lumped: bool = False
+    stress: str = "quadrature"         # "quadrature" | "nodal" (see STRESS_EVALUATIONS)
+    reaction: str = "consistent"       # "consistent" | "lumped" (see REACTION_QUADRATURES)
+    s_nodal: np.ndarray | None = None  # (N,) s at the dofs, for stress="nodal" (None: 1)
     _mass: object = None
     _x: object = None
+    _stiffness: object = None
+    _load: object = None
 
     def __post_init__(self) -> None:
         self.dirichlet_dofs = check.dof_indices("dirichlet_dofs", self.dirichlet_dofs,
                                                 self.basis.N)
         if self.dirichlet_dofs.size and self.dirichlet_value is None:
             raise ValueError("dirichlet_value must be given with dirichlet_dofs")
+        if self.stress not in STRESS_EVALUATIONS:
+            raise ValueError(f"stress must be one of {STRESS_EVALUATIONS}, got {self.stress!r}")
+        if self.reaction not in REACTION_QUADRATURES:
+            raise ValueError(f"reaction must be one of {REACTION_QUADRATURES}, got "
+                             f"{self.reaction!r}")
+        if self.s_nodal is not None:
+            self.s_nodal = check.state_vector("s_nodal", self.s_nodal, self.basis.N)
 
     def _state(self, name: str, u) -> None:
         """``u`` must be one value per dof (a bare scikit-fem error otherwise)."""
@@ -250,6 +282,12 @@ class MassBalance:
         if not np.all(np.isfinite(rho)) or np.any(rho <= 0.0):
             raise ValueError("fluid concentration must be finite and > 0 at every quadrature point")
         grad_rho = uq.grad * self.s + np.asarray(uq) * self.grad_s
+        if self.reaction == "lumped":
+            # the u-dependent zeroth-order terms go to the nodes (:meth:`_nodal_terms`);
+            # the given forcing stays at the quadrature points
+            zero = np.zeros_like(rho)
+            f = zero if self.forcing is None else self.forcing(self.x, t)
+            return uq, rho, grad_rho, zero, f, zero
         dv = np.zeros_like(rho) if self.div_v is None else self.div_v(self.x, t)
         if self.source is None:
             src, dsrc = np.zeros_like(rho), np.zeros_like(rho)
@@ -259,15 +297,77 @@ class MassBalance:
             src = src + self.forcing(self.x, t)
         return uq, rho, grad_rho, dv, src, dsrc
 
+    # --- stress="nodal" / reaction="lumped" (the cavitating studies) ----------------
+    def _nodal_rho(self, u: np.ndarray) -> np.ndarray:
+        rho = u if self.s_nodal is None else u * self.s_nodal
+        if not np.all(np.isfinite(rho)) or np.any(rho <= 0.0):
+            raise ValueError("fluid concentration must be finite and > 0 at every dof")
+        return rho
+
+    def stiffness(self):
+        """A_ij = int (K grad phi_j) . grad phi_i a dx, so that the ``stress="nodal"`` flux
+        term of G is A h(u s) (nodal values)."""
+        if self._stiffness is None:
+            @BilinearForm
+            def stiff(du, v, w):
+                return np.einsum("i...,i...->...",
+                                 np.einsum("ij...,j...->i...", w["K"], du.grad), v.grad) * w["a"]
+            self._stiffness = stiff.assemble(self.basis, K=self.K, a=self.weight).tocsr()
+        return self._stiffness
+
+    def _nodal_terms(self, u: np.ndarray, t: float):
+        """``reaction="lumped"``: (m_i (src(u_i, x_i) - u_i div v(x_i)), its u-derivative),
+        m_i = int phi_i a dx the row sums of the mass matrix (nodal quadrature)."""
+        xn = self.basis.doflocs
+        m = np.asarray(self.mass_matrix().sum(axis=1)).ravel()
+        dv = np.zeros(u.shape) if self.div_v is None else np.broadcast_to(
+            np.asarray(self.div_v(xn, t), dtype=float), u.shape)
+        if self.source is None:
+            src, dsrc = np.zeros(u.shape), np.zeros(u.shape)
+        else:
+            src, dsrc = self.source(u, xn, t)
+        return m * (src - u * dv), m * (dsrc - dv)
+
     def flux(self, u: np.ndarray, t: float = 0.0) -> np.ndarray:
-        """The flux K grad h(u s) at quadrature points, (d, e, q) (m^f or M^f)."""
+        """The flux K grad h(u s) at quadrature points, (d, e, q) (m^f or M^f);
+        ``stress="nodal"``: K grad I_h h(u s), I_h the interpolant of the nodal values."""
         _, rho, grad_rho, *_ = self._fields(u, t)
+        if self.stress == "nodal":
+            gh = self.basis.interpolate(self.law.h(self._nodal_rho(u))).grad
+            return np.einsum("ij...,j...->i...", self.K, gh)
         return np.einsum("ij...,j...->i...", self.K, self.law.dh(rho) * grad_rho)
+
+    def _data_load(self, t: float) -> np.ndarray:
+        """The u-independent part of G with stress="nodal" and reaction="lumped": the
+        forcing's load int f phi_i a dx and the Neumann data, at time t (kept for the last
+        (t, forcing) pair)."""
+        key = (t, id(self.forcing))
+        if self._load is None or self._load[0] != key:
+            G = np.zeros(self.basis.N)
+            if self.forcing is not None:
+                @LinearForm
+                def load(v, w):
+                    return w["f"] * v * w["a"]
+                G = G + load.assemble(self.basis, f=self.forcing(self.x, t), a=self.weight)
+            for fb, a_f, q_n in self.neumann:
+                @LinearForm
+                def qn(v, w):
+                    return -w["q"] * v * w["a"]
+                G = G + qn.assemble(fb, q=q_n(_points(fb), fb.normals, t), a=a_f)
+            self._load = (key, G)
+        return self._load[1]
 
     def rate(self, u: np.ndarray, t: float) -> np.ndarray:
         """G(u)[w_i], the right-hand side of M du/dt = G(u) (before Dirichlet rows)."""
+        if self.stress == "nodal" and self.reaction == "lumped":
+            self._state("u", u)
+            return (self.stiffness() @ self.law.h(self._nodal_rho(u))
+                    + self._nodal_terms(u, t)[0] + self._data_load(t))
         uq, rho, grad_rho, dv, src, _ = self._fields(u, t)
-        flux = np.einsum("ij...,j...->i...", self.K, self.law.dh(rho) * grad_rho)
+        if self.stress == "nodal":
+            flux = np.zeros_like(grad_rho)      # A h(u s) added below
+        else:
+            flux = np.einsum("ij...,j...->i...", self.K, self.law.dh(rho) * grad_rho)
 
         @LinearForm
         def g(v, w):
@@ -281,11 +381,24 @@ class MassBalance:
                 return -w["q"] * v * w["a"]
             G = G + qn.assemble(fb, q=q_n(_points(fb), fb.normals, t),
                                       a=a_f)
+        if self.stress == "nodal":
+            G = G + self.stiffness() @ self.law.h(self._nodal_rho(u))
+        if self.reaction == "lumped":
+            G = G + self._nodal_terms(u, t)[0]
         return G
 
     def rate_jacobian(self, u: np.ndarray, t: float):
-        """dG/du (the Neumann data do not depend on u)."""
+        """dG/du (the Neumann data do not depend on u). ``stress="nodal"``: A diag(h'(u_j
+        s_j) s_j), h' the one-sided (compressive-branch) slope at the switch, an element
+        of the B-subdifferential of the piecewise-smooth residual (semismooth Newton)."""
+        if self.stress == "nodal" and self.reaction == "lumped":
+            self._state("u", u)
+            s_n = np.ones(u.shape) if self.s_nodal is None else self.s_nodal
+            return (self.stiffness() @ sp.diags(self.law.dh(self._nodal_rho(u)) * s_n)
+                    + sp.diags(self._nodal_terms(u, t)[1])).tocsr()
         _, rho, grad_rho, dv, _, dsrc = self._fields(u, t)
+        if self.stress == "nodal" or self.reaction == "lumped":
+            return self._jacobian_nodal(u, t, dv, dsrc, rho, grad_rho)
         dh, d2h = self.law.dh(rho), self.law.d2h(rho)
 
         @BilinearForm
@@ -299,6 +412,34 @@ class MassBalance:
 
         return jac.assemble(self.basis, s=self.s, gs=self.grad_s, K=self.K, d2h=d2h,
                             gr=grad_rho, dh=dh, dsrc=dsrc, dv=dv, a=self.weight).tocsr()
+
+    def _jacobian_nodal(self, u, t, dv, dsrc, rho, grad_rho):
+        """:meth:`rate_jacobian` with ``stress="nodal"`` and/or ``reaction="lumped"``."""
+        if self.stress == "nodal":
+            s_n = np.ones(u.shape) if self.s_nodal is None else self.s_nodal
+            Jm = self.stiffness() @ sp.diags(self.law.dh(self._nodal_rho(u)) * s_n)
+            # no quadrature-point flux term: the law is evaluated at the dofs only
+            K, dh, d2h = np.zeros_like(self.K), np.zeros_like(rho), np.zeros_like(rho)
+        else:
+            Jm, K = None, self.K
+            dh, d2h = self.law.dh(rho), self.law.d2h(rho)
+
+        @BilinearForm
+        def jac(du, v, w):
+            drho = du * w["s"]
+            dgrad = du.grad * w["s"] + du * w["gs"]
+            dflux = np.einsum("ij...,j...->i...", w["K"], w["d2h"] * w["gr"] * drho
+                              + w["dh"] * dgrad)
+            return (np.einsum("i...,i...->...", dflux, v.grad)
+                    + (w["dsrc"] - w["dv"]) * du * v) * w["a"]
+
+        Jq = jac.assemble(self.basis, s=self.s, gs=self.grad_s, K=K, d2h=d2h, gr=grad_rho,
+                          dh=dh, dsrc=dsrc, dv=dv, a=self.weight).tocsr()
+        if Jm is not None:
+            Jq = Jq + Jm
+        if self.reaction == "lumped":
+            Jq = Jq + sp.diags(self._nodal_terms(u, t)[1])
+        return Jq.tocsr()
 
     def dirichlet(self, t: float) -> np.ndarray:
         if self.dirichlet_value is None or self.dirichlet_dofs.size == 0:
@@ -531,7 +672,8 @@ def current_configuration_problem(basis, geometry: str, *, F: Callable, D_f: flo
                                   law: FluidStressLaw, div_v=None, source: Source | None = None,
                                   forcing=None, dirichlet_dofs=None, dirichlet_value=None,
                                   neumann=None, mobility: Callable | None = None,
-                                  lumped: bool = False) -> MassBalance:
+                                  lumped: bool = False, stress: str = "quadrature",
+                                  reaction: str = "consistent") -> MassBalance:
     """``(massbalcurr)`` for the fluid on the current-configuration mesh ``basis``.
 
     Parameters
@@ -551,6 +693,8 @@ def current_configuration_problem(basis, geometry: str, *, F: Callable, D_f: flo
     mobility : callable (D_f=, F=) -> (..., 3, 3), optional. Default
         ``reference.fluxes.spatial_fluid_mobility`` (D^f F F^T); tests pass a wrong one.
     lumped : bool. Row-sum lumped mass matrix (default consistent).
+    stress : "quadrature" (default) | "nodal", :data:`STRESS_EVALUATIONS`.
+    reaction : "consistent" (default) | "lumped", :data:`REACTION_QUADRATURES`.
     """
     check_geometry(geometry)
     if mobility is None:
@@ -570,7 +714,7 @@ def current_configuration_problem(basis, geometry: str, *, F: Callable, D_f: flo
     return MassBalance(basis, geometry, law, K, np.ones(x.shape[1:]), np.zeros(x.shape),
                        a, "current", div_v, source, forcing,
                        [] if dirichlet_dofs is None else dirichlet_dofs, dirichlet_value, nb,
-                       lumped)
+                       lumped, stress, reaction)
 
 
 def _lateral_area(fb, F):
@@ -582,12 +726,14 @@ def reference_configuration_problem(basis, geometry: str, *, F: Callable, D_f: f
                                     law: FluidStressLaw, source: Source | None = None,
                                     forcing=None, dirichlet_dofs=None, dirichlet_value=None,
                                     neumann=None, mobility: Callable | None = None,
-                                    lumped: bool = False) -> MassBalance:
+                                    lumped: bool = False, stress: str = "quadrature",
+                                    reaction: str = "consistent") -> MassBalance:
     """``(massbalance1)`` for the fluid on the reference mesh ``basis``, unknown rho0^f.
 
     M^f = J F^-1 k F^-T GRAD h(rho0^f / J), k = ``mobility(D_f=, F=)``; 1/J is represented
     by its nodal interpolant in the same space (its gradient then converges at the order
-    of the space, so the discretisation order is kept). ``F`` is a callable of X;
+    of the space, so the discretisation order is kept; ``stress="nodal"`` uses its nodal
+    values, h(rho0_j / J_j)). ``F`` is a callable of X;
     ``source`` is Pi^f(rho0^f) per reference volume; ``neumann`` q_N = M.N. Other
     arguments as in :func:`current_configuration_problem`.
     """
@@ -608,7 +754,8 @@ def reference_configuration_problem(basis, geometry: str, *, F: Callable, D_f: f
     a = measure_weight(x, geometry) * np.ones(x.shape[1:])
     return MassBalance(basis, geometry, law, K, np.asarray(sJ), sJ.grad, a, "reference", None,
                        source, forcing, [] if dirichlet_dofs is None else dirichlet_dofs,
-                       dirichlet_value, _boundary_data(basis, geometry, neumann), lumped)
+                       dirichlet_value, _boundary_data(basis, geometry, neumann), lumped,
+                       stress, reaction, 1.0 / det(Fn))
 
 
 def first_order_sink(*, J: Callable | None, rho0_f_ini: float, k_f: float,
