@@ -109,6 +109,14 @@ def _write_csv(path: Path, history: dict) -> None:
             w.writerow([repr(float(v)) for v in row])
 
 
+def _changed(scene) -> str:
+    """The caption's note of the values changed with --set (the description is the file's:
+    a run to another t_end must not be captioned with the file's time span)."""
+    if not scene.overrides:
+        return ""
+    return "; changed: " + ", ".join(f"{k} = {v}" for k, v in sorted(scene.overrides.items()))
+
+
 def run_scene(scene: Scene, out_dir: str | Path, *, resume: bool = False,
               progress: bool = True, stop_after: int | None = None) -> dict:
     """Run ``scene`` into ``out_dir`` (module docstring); returns the summary.
@@ -228,7 +236,8 @@ def _run_analysis(scene: Scene, kind, out: Path, *, resume: bool, progress: bool
     mr = kind.mesh_record()
     caption = (f"{scene.name}: {scene.meta['description']}. Mesh: {mr['n_elements']} elements;"
                f" solver {kind.solver}" + (f"; readings {', '.join(readings)}" if readings
-                                            else "") + ("; quick form" if scene.quick else ""))
+                                            else "") + ("; quick form" if scene.quick else "")
+               + _changed(scene))
     figures = kind.figures(out, result, caption)
     summary = {
         "schema": "growthref.scene-analysis/1",
@@ -296,7 +305,7 @@ def _finish(scene, kind, out, history, records, outputs, fig_time) -> dict:
     caption = (f"{scene.name}: {scene.meta['description']}. Mesh: {mr['n_elements']} elements,"
                f" Q{mr['order']}; BE dt {scene.value('time', 'dt')} s; solver {kind.solver}"
                + (f"; readings {', '.join(readings)}" if readings else "")
-               + ("; quick form" if scene.quick else ""))
+               + ("; quick form" if scene.quick else "") + _changed(scene))
     figures = kind.figures(out, fields_at, history, caption)
     summary = {
         "schema": "growthref.scene/1",
