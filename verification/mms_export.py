@@ -218,13 +218,14 @@ _SOLUTE_SIDES = {"1d": ("x = 0", "x = 1"), "axisymmetric": ("r = 1", "z = 0", "z
                  "3d": ("the six faces",)}
 
 
-def _solute(study: str, case) -> ManufacturedProblem:
-    """A solute case of ``verification.solute_studies`` (standard form, as the studies)."""
+def _solute(study: str, case, form: str = "standard") -> ManufacturedProblem:
+    """A solute case of ``verification.solute_studies`` in the study's form (standard
+    ``(morestdform)`` or original ``(massbalcurrsol)``)."""
     from mms import solute as ms
     from mms.fluxes import GAS_CONSTANT
     from verification import solute_studies as ss
 
-    man, src_num = ss.compile_case(case, "standard")
+    man, src_num = ss.compile_case(case, form)
     e, geo = man.expressions, case.geometry
     X, t = ms.coordinates(geo), ms.t
     rho = e["rho_s"]
@@ -237,7 +238,7 @@ def _solute(study: str, case) -> ManufacturedProblem:
         "grad_rho_s": _q(ms.grad(rho, geo), "kg/m^4", "grad rho^s"),
         "forcing": _q(e["forcing"], "kg/m^3/s",
                       "f = d rho^s/dt + L_s(rho^s) - pi^s(rho^s), the right-hand side added "
-                      "to (morestdform)"),
+                      f"to ({'massbalcurrsol' if form == 'original' else 'morestdform'})"),
         "source": _q(law.subs(rho_sym, rho), "kg/m^3/s",
                      f"pi^s at the exact solution; the law pi^s(rho_s) = {law}"),
         "m_f": _q(e["m_f"], "kg/m^2/s", "prescribed fluid flux m^f"),
@@ -294,9 +295,12 @@ def _solute(study: str, case) -> ManufacturedProblem:
         study=study, family="solute", equation=eq, description=desc, geometry=geo,
         coordinates=X, time=t, bounds=_SOLUTE_BOX[geo], quantities=quantities,
         parameters=params, boundary=tuple(boundary),
-        notes=("standard form (morestdform): d rho/dt - div(D grad rho) + m^f . grad rho / "
-               "rho^f - rho m^f . grad rho^f / rho^f^2 = pi^s(rho) + f; div and grad of the "
-               "geometry (cylindrical without swirl when axisymmetric)"),
+        notes=(("original form (massbalcurrsol): d rho/dt + div(rho m^f / rho^f - D grad rho) "
+                "+ rho div v = pi^s(rho) + f" if form == "original" else
+                "standard form (morestdform): d rho/dt - div(D grad rho) + m^f . grad rho / "
+                "rho^f - rho m^f . grad rho^f / rho^f^2 = pi^s(rho) + f")
+               + "; div and grad of the geometry (cylindrical without swirl when "
+                 "axisymmetric)"),
         study_functions=study_functions)
 
 
@@ -304,9 +308,13 @@ def _solute_exporters() -> dict:
     from verification import solute_studies as ss
 
     out = {}
-    for name, (geo, _order, regime, *_levels) in ss._SPATIAL.items():
-        out[name] = functools.partial(lambda n, g, r: _solute(n, ss.steady_case(g, r)),
-                                      name, geo, regime)
+    for name, (geo, order, regime, *_levels) in ss._SPATIAL.items():
+        out[name] = functools.partial(
+            lambda n, g, k, r: _solute(n, ss.transitional_case(g, k) if r == "transitional"
+                                       else ss.steady_case(g, r)), name, geo, order, regime)
+    for name, (geo, *_rest) in ss._ORIGINAL.items():
+        out[name] = functools.partial(
+            lambda n, g: _solute(n, ss.original_case(g), form="original"), name, geo)
     for name, (factory, *_rest) in ss._VARIANTS.items():
         out[name] = functools.partial(lambda n, f: _solute(n, f()), name, factory)
     for name, (_scheme, geo, order, *_rest) in ss._TEMPORAL.items():

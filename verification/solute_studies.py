@@ -765,6 +765,42 @@ def _register_variant(name, spec):
 
 VARIANT_RUNS = {name: _register_variant(name, spec) for name, spec in _VARIANTS.items()}
 
+# The original (conservative) form (massbalcurrsol), which carries rho^s div v: the steady
+# diffusive cases with a velocity of nonzero divergence (the standard form's studies do
+# not see that term: the two forms differ in it, R10).
+ORIGINAL_DIV_V = {"1d": sp.sin(X1) / 2, "axisymmetric": sp.cos(R) * Z / 4 + R / 5}
+
+_ORIGINAL = {
+    # name: (geometry, order, quick levels, full levels)
+    "solute-1d-p1-original": ("1d", 1, (8, 16, 32, 64), (8, 16, 32, 64, 128, 256)),
+    "solute-1d-p2-original": ("1d", 2, (4, 8, 16, 32), (4, 8, 16, 32, 64, 128)),
+    "solute-axi-p1-original": ("axisymmetric", 1, (4, 8, 16), (4, 8, 16, 32, 64)),
+}
+
+
+def original_case(geometry: str) -> Case:
+    """:func:`steady_case` (diffusive) with div v = ORIGINAL_DIV_V[geometry]."""
+    import dataclasses
+
+    return dataclasses.replace(steady_case(geometry, "diffusive"), div_v=ORIGINAL_DIV_V[geometry])
+
+
+def _register_original(name, spec):
+    geometry, order, quick_levels, full_levels = spec
+
+    @register_study(name, "massbalcurrsol",
+                    f"steady MMS, {geometry}, P{order}, diffusive, the original form "
+                    f"(massbalcurrsol) with div v != 0, SUPG (Tezduyar tau)")
+    def run(quick: bool = True) -> StudyResult:
+        return spatial_study(name, geometry, order, "diffusive",
+                             quick_levels if quick else full_levels, form="original",
+                             case=original_case(geometry))
+
+    return run
+
+
+ORIGINAL_RUNS = {name: _register_original(name, spec) for name, spec in _ORIGINAL.items()}
+
 _TEMPORAL = {
     # name: (scheme, geometry, order, n_elements, quick steps, full steps)
     "solute-1d-time-be": ("be", "1d", 2, 8, (10, 20, 40, 80), (10, 20, 40, 80, 160, 320)),
@@ -796,7 +832,7 @@ def main(argv=None) -> int:
     """Run every solute study in quick form and print the tables."""
     ok = True
     for run in (list(SPATIAL_RUNS.values()) + list(VARIANT_RUNS.values())
-                + list(TEMPORAL_RUNS.values())):
+                + list(ORIGINAL_RUNS.values()) + list(TEMPORAL_RUNS.values())):
         r = run(True)
         print(r.table())
         ok &= r.passed

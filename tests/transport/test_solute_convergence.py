@@ -17,6 +17,33 @@ def test_spatial_study_quick(name):
     assert result.passed, result.table()
 
 
+@pytest.mark.parametrize("name", sorted(st.ORIGINAL_RUNS))
+def test_original_form_study_quick(name):
+    result = st.ORIGINAL_RUNS[name](True)
+    assert result.passed, result.table()
+
+
+def test_original_form_study_sees_the_div_v_term(monkeypatch):
+    """Negative control: the solver's fluid field without div v (the manufactured forcing
+    keeps rho^s div v) fails the 1D P1 original-form study by its order: the term the
+    standard-form studies cannot see is seen here."""
+    real = st.compile_case
+
+    def without_div_v(case, form="standard", forcing_form=None):
+        man, src = real(case, form, forcing_form)
+
+        class NoDivV:
+            def __getattr__(self, name):
+                return getattr(man, name)
+
+            def div_v(self, x, t):
+                return 0.0 * man.div_v(x, t)
+        return NoDivV(), src
+    monkeypatch.setattr(st, "compile_case", without_div_v)
+    r = st.ORIGINAL_RUNS["solute-1d-p1-original"](True)
+    assert not r.passed and r.observed_order["L2"] < 1.5, r.table()
+
+
 @pytest.mark.parametrize("name", sorted(st.TEMPORAL_RUNS))
 def test_temporal_study_quick(name):
     result = st.TEMPORAL_RUNS[name](True)
