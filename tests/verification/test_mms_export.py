@@ -379,3 +379,15 @@ def test_cli_writes_the_files(capsys, tmp_path):
             assert (tmp_path / f).is_file()
     assert "wrote" in capsys.readouterr().out
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".partial-")]
+
+
+def test_every_solute_and_fluid_study_builds_its_export():
+    """Every solute and fluid exporter builds its manufactured problem (the transitional
+    studies' raised a KeyError before), each with its exact field and forcing."""
+    built = 0
+    for name, (family, build) in mx.exporters().items():
+        if family in ("solute", "fluid"):
+            problem = build()
+            assert problem.study == name and "forcing" in problem.quantities, name
+            built += 1
+    assert built >= 40
