@@ -146,11 +146,19 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     names = args.scenes if args.scenes is not None else list(scene_files())
     rows = []
+    from verification.paper_scenes.runner import SceneRunError
+
+    failed = []
     for name in names:
         walls, r = [], None
-        for _ in range(args.repeat):
-            r = time_scene(name)
-            walls.append(r["wall_s"])
+        try:
+            for _ in range(args.repeat):
+                r = time_scene(name)
+                walls.append(r["wall_s"])
+        except SceneRunError as exc:        # a reading that does not reach t_end (R93)
+            failed.append({"scene": name, "error": str(exc).split("; the last")[0]})
+            print(f"{name:<30} failed: {failed[-1]['error']}", flush=True)
+            continue
         r["wall_s_median"] = statistics.median(walls)
         rows.append(r)
         sp = r["split_s"]
@@ -168,7 +176,7 @@ def main(argv=None) -> int:
           f"{fs['max_abs_diff_rho0_f']:.1e} kg/m^3", flush=True)
     if args.json:
         with atomic_path(args.json, suffix=".json") as tmp, open(tmp, "w") as fh:
-            json.dump({"scenes": rows, "fields_saving": fs,
+            json.dump({"scenes": rows, "failed": failed, "fields_saving": fs,
                        "provenance": provenance(
                            script="verification.bench_scenes", repeat=args.repeat,
                            parameters={r["scene"]: r["parameters"] for r in rows},

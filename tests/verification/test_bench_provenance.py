@@ -177,3 +177,29 @@ def test_bench_mechanics_records_model_meshes_and_solvers(tmp_path, monkeypatch,
     assert s["linear_solvers"]["superlu-original"] == {"solver": "superlu",
                                                         "eliminate": False}
     assert np.isclose(prov["geometry"]["length"], 12e-3)
+
+
+def test_bench_scenes_reports_a_scene_that_fails_and_goes_on(tmp_path, monkeypatch, capsys):
+    """A scene whose reading does not reach t_end (the LB-c swelling readings, R93) is
+    reported as failed with its message and the benchmark times the others."""
+    from verification import bench_scenes as bs
+    from verification.paper_scenes import runner
+
+    def fake_run(scene, out, progress=False):
+        runner.kind_for(scene)
+        if scene.name == "swelling-lbc":
+            raise runner.SceneRunError("scene swelling-lbc: step 7 failed; the last state ...")
+        return {"steps": [{"iterations": 2, "cuts": 0}] * 3}
+    monkeypatch.setattr(runner, "run_scene", fake_run)
+    marching = importlib.import_module("reference.coupling.march")
+    monkeypatch.setattr(marching, "march", lambda pb, x0, times, **kw:
+                        types.SimpleNamespace(states=[x0, x0 + 1e-3]))
+    path = tmp_path / "s.json"
+    assert bs.main(["--scenes", "swelling-lbc", "constriction-upper", "--repeat", "1",
+                    "--json", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "swelling-lbc                   failed: scene swelling-lbc: step 7 failed" in out
+    rec = json.loads(path.read_text())
+    assert [r["scene"] for r in rec["scenes"]] == ["constriction-upper"]
+    assert rec["failed"] == [{"scene": "swelling-lbc",
+                              "error": "scene swelling-lbc: step 7 failed"}]
