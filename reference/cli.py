@@ -239,8 +239,7 @@ def _converge_all(args: argparse.Namespace, studies: dict) -> int:
     unknown = [n for n in names if n not in studies]
     if unknown:
         raise UsageError(f"unknown studies {unknown}; `growthref converge --list` lists them")
-    if args.workers is not None and args.workers < 1:
-        raise UsageError(f"--workers {args.workers}: expected >= 1")
+    _check_dask_options(args, "--all or --only", True)
     if args.plot:
         raise UsageError("--plot: one plot per study; use `growthref converge STUDY --plot`")
     _check_outputs(args)
@@ -287,8 +286,7 @@ def _cmd_converge(args: argparse.Namespace) -> int:
 
     if args.all or args.only:
         return _converge_all(args, load_studies())
-    if args.workers is not None or args.scheduler is not None:
-        raise UsageError("--workers/--scheduler run several studies: use --all or --only")
+    _check_dask_options(args, "--all or --only", False)
     if not args.list and args.study:
         _check_outputs(args)
     studies = load_studies()

@@ -169,6 +169,7 @@ class _SceneRun:
         self.basis = skfem.Basis(self.mesh, skfem.ElementQuad1())
         self.names = {k: np.asarray(v).shape[1:] for k, v in first.point_data.items()}
         self._values: dict[float, dict] = {}
+        self._probes: tuple | None = None      # (points, the Q1 probe matrix at them)
 
     def at_time(self, t: float) -> dict:
         times = np.array(sorted(self.files))
@@ -186,7 +187,10 @@ class _SceneRun:
 
     def interpolate(self, name: str, X: np.ndarray, t: float) -> np.ndarray:
         """(n,) or (k, n) at the points X (2, n): Q1 interpolation on our mesh."""
-        P = self.basis.probes(np.asarray(X, dtype=float))
+        X = np.asarray(X, dtype=float)
+        if self._probes is None or not np.array_equal(self._probes[0], X):
+            self._probes = (X.copy(), self.basis.probes(X))  # every field and time reuses it
+        P = self._probes[1]
         v = self.at_time(t)[name]
         return P @ v if v.ndim == 1 else (P @ v).T
 

@@ -51,7 +51,7 @@ def _write(studies: dict, path: Path) -> None:
 def measure(names: list[str], forms: tuple[bool, ...], path: Path = TIMES) -> dict:
     from verification.distributed import run_one_study
 
-    studies = load_times(path) if path.exists() else {}
+    studies = load_times(path)
     for quick in forms:
         for n in names:
             rec = run_one_study(n, quick)

@@ -202,6 +202,18 @@ Source = Callable[[np.ndarray, np.ndarray, float], tuple[np.ndarray, np.ndarray]
 per unit mesh volume."""
 
 
+@BilinearForm
+def _RATE_JACOBIAN(du, v, w):
+    """d(rate)/du at the quadrature points: the flux K (h'' grad rho drho + h' d grad rho)
+    with rho = u s, and the zeroth-order terms (dsrc - div v) du (``MassBalance``)."""
+    drho = du * w["s"]
+    dgrad = du.grad * w["s"] + du * w["gs"]
+    dflux = np.einsum("ij...,j...->i...", w["K"], w["d2h"] * w["gr"] * drho
+                      + w["dh"] * dgrad)
+    return (np.einsum("i...,i...->...", dflux, v.grad)
+            + (w["dsrc"] - w["dv"]) * du * v) * w["a"]
+
+
 @dataclass
 class MassBalance:
     """One scalar fluid mass balance on a mesh (see the module docstring).
@@ -401,17 +413,9 @@ class MassBalance:
             return self._jacobian_nodal(u, t, dv, dsrc, rho, grad_rho)
         dh, d2h = self.law.dh(rho), self.law.d2h(rho)
 
-        @BilinearForm
-        def jac(du, v, w):
-            drho = du * w["s"]
-            dgrad = du.grad * w["s"] + du * w["gs"]
-            dflux = np.einsum("ij...,j...->i...", w["K"], w["d2h"] * w["gr"] * drho
-                              + w["dh"] * dgrad)
-            return (np.einsum("i...,i...->...", dflux, v.grad)
-                    + (w["dsrc"] - w["dv"]) * du * v) * w["a"]
-
-        return jac.assemble(self.basis, s=self.s, gs=self.grad_s, K=self.K, d2h=d2h,
-                            gr=grad_rho, dh=dh, dsrc=dsrc, dv=dv, a=self.weight).tocsr()
+        return _RATE_JACOBIAN.assemble(self.basis, s=self.s, gs=self.grad_s, K=self.K,
+                                       d2h=d2h, gr=grad_rho, dh=dh, dsrc=dsrc, dv=dv,
+                                       a=self.weight).tocsr()
 
     def _jacobian_nodal(self, u, t, dv, dsrc, rho, grad_rho):
         """:meth:`rate_jacobian` with ``stress="nodal"`` and/or ``reaction="lumped"``."""
@@ -424,17 +428,9 @@ class MassBalance:
             Jm, K = None, self.K
             dh, d2h = self.law.dh(rho), self.law.d2h(rho)
 
-        @BilinearForm
-        def jac(du, v, w):
-            drho = du * w["s"]
-            dgrad = du.grad * w["s"] + du * w["gs"]
-            dflux = np.einsum("ij...,j...->i...", w["K"], w["d2h"] * w["gr"] * drho
-                              + w["dh"] * dgrad)
-            return (np.einsum("i...,i...->...", dflux, v.grad)
-                    + (w["dsrc"] - w["dv"]) * du * v) * w["a"]
-
-        Jq = jac.assemble(self.basis, s=self.s, gs=self.grad_s, K=K, d2h=d2h, gr=grad_rho,
-                          dh=dh, dsrc=dsrc, dv=dv, a=self.weight).tocsr()
+        Jq = _RATE_JACOBIAN.assemble(self.basis, s=self.s, gs=self.grad_s, K=K, d2h=d2h,
+                                     gr=grad_rho, dh=dh, dsrc=dsrc, dv=dv,
+                                     a=self.weight).tocsr()
         if Jm is not None:
             Jq = Jq + Jm
         if self.reaction == "lumped":

@@ -1,4 +1,7 @@
-"""Central-difference check of a solute problem's Jacobian, shared by the solute tests.
+"""Central-difference checks of Jacobians, shared by the transport tests.
+
+``fluid_step_fd_error(step, u)``: a fluid step's Jacobian against the central difference of
+its residual along a random direction (zero on the Dirichlet dofs), relative.
 
 ``assert_jacobian_matches(prob, seed=...)`` draws a state u and a history in
 1 + 0.3 [0, 1), a direction du ~ N(0, 1), and asserts that the assembled Jacobian
@@ -35,3 +38,14 @@ def assert_jacobian_matches(prob, *, seed: int, eps: float = 1e-6,
 def jacobian_without_rate_term(prob) -> Callable:
     """Negative control: the Jacobian with its rate term (alpha0 / dt) M dropped."""
     return lambda u, t, alpha0, hist, dt: prob.jacobian_matrix(u, t, 0.0, hist, dt)
+
+
+def fluid_step_fd_error(step, u: np.ndarray, seed: int = 0, eps: float = 1e-6) -> float:
+    """||J v - (R(u + eps v) - R(u - eps v)) / (2 eps)|| / ||J v|| for a fluid step
+    (``residual(u)``, ``jacobian(u)``, ``problem.dirichlet_dofs``), v ~ N(0, 1) 1e-2 max|u|."""
+    rng = np.random.default_rng(seed)
+    v = rng.standard_normal(u.size) * 1e-2 * np.abs(u).max()
+    v[step.problem.dirichlet_dofs] = 0.0
+    fd = (step.residual(u + eps * v) - step.residual(u - eps * v)) / (2 * eps)
+    Jv = step.jacobian(u) @ v
+    return float(np.linalg.norm(fd - Jv) / np.linalg.norm(Jv))

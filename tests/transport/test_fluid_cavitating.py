@@ -18,6 +18,8 @@ from reference.fem.spaces import scalar_errors
 from reference.transport.fluid import FluidStressLaw, steady_state
 from verification import fluid_studies as fs
 
+from .jacobian_check import fluid_step_fd_error as _fd_error
+
 STUDIES = {"fluid-1d-p1-cavitating": ("1d", 1, (8, 16, 32, 64)),
            "fluid-1d-p2-cavitating": ("1d", 2, (4, 8, 16, 32)),
            "fluid-axi-p1-cavitating": ("axisymmetric", 1, (8, 16, 32))}
@@ -146,16 +148,6 @@ def test_quadrature_stress_spurious_root_at_n32():
 
 
 # --------------------------------------------------------------------------- the options
-def _fd_error(step, u, seed=0):
-    rng = np.random.default_rng(seed)
-    v = rng.standard_normal(u.size) * 1e-2 * np.abs(u).max()
-    v[step.problem.dirichlet_dofs] = 0.0
-    eps = 1e-6
-    fd = (step.residual(u + eps * v) - step.residual(u - eps * v)) / (2 * eps)
-    Jv = step.jacobian(u) @ v
-    return np.linalg.norm(fd - Jv) / np.linalg.norm(Jv)
-
-
 @pytest.mark.parametrize("stress,reaction,order", [
     ("nodal", "lumped", 1), ("nodal", "lumped", 2), ("nodal", "consistent", 2),
     ("quadrature", "lumped", 2)])

@@ -11,6 +11,8 @@ from reference.fluid import fluid_stress_derivative
 from reference.transport.fluid import FluidStressLaw, fluid_stress_law
 from verification import fluid_studies as fs
 
+from .jacobian_check import fluid_step_fd_error as _fd_check
+
 
 def _picard(law: FluidStressLaw) -> FluidStressLaw:
     return FluidStressLaw(law.h, law.dh, lambda rho: 0.0 * np.asarray(rho), "picard")
@@ -32,16 +34,6 @@ def test_second_derivative_is_zero_on_the_cavitated_branch():
     law = fluid_stress_law(rho0_f_ini=400.0, kappa_f=1e9)
     assert np.all(law.d2h(np.array([300.0, 399.0])) == 0.0)
     assert np.all(law.d2h(np.array([401.0])) > 0.0)
-
-
-def _fd_check(step, u, seed=0):
-    rng = np.random.default_rng(seed)
-    v = rng.standard_normal(u.size) * 1e-2 * np.abs(u).max()
-    v[step.problem.dirichlet_dofs] = 0.0
-    eps = 1e-6
-    fd = (step.residual(u + eps * v) - step.residual(u - eps * v)) / (2 * eps)
-    Jv = step.jacobian(u) @ v
-    return np.linalg.norm(fd - Jv) / np.linalg.norm(Jv)
 
 
 @pytest.mark.parametrize("case,configuration,scheme", [

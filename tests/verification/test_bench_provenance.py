@@ -77,17 +77,28 @@ def test_bench_transport_records_regimes_levels_and_solvers(tmp_path, monkeypatc
     assert prov["timing"]["repeats"] == 1 and prov["quick"] is True
 
 
-def test_bench_scenes_records_each_scene_as_resolved(tmp_path, monkeypatch, capsys):
-    from verification import bench_scenes as bs
-    from verification.paper_scenes import runner
+def _stub_scene_runs(monkeypatch, runner, *, steps, failing=None):
+    """Scene runs replaced by one that builds the scene's problem (the benchmark records
+    what it builds) and returns ``steps``, or raises SceneRunError(failing[name]); the
+    fields-saving march replaced by a two-state one."""
+    failing = failing or {}
 
     def fake_run(scene, out, progress=False):
-        runner.kind_for(scene)                 # the benchmark records what this builds
-        return {"steps": [{"iterations": 3, "cuts": 0}] * 4}
+        runner.kind_for(scene)
+        if scene.name in failing:
+            raise runner.SceneRunError(failing[scene.name])
+        return {"steps": steps}
     monkeypatch.setattr(runner, "run_scene", fake_run)
     marching = importlib.import_module("reference.coupling.march")
     monkeypatch.setattr(marching, "march", lambda pb, x0, times, **kw:
                         types.SimpleNamespace(states=[x0, x0 + 1e-3]))
+
+
+def test_bench_scenes_records_each_scene_as_resolved(tmp_path, monkeypatch, capsys):
+    from verification import bench_scenes as bs
+    from verification.paper_scenes import runner
+
+    _stub_scene_runs(monkeypatch, runner, steps=[{"iterations": 3, "cuts": 0}] * 4)
     path = tmp_path / "s.json"
     assert bs.main(["--scenes", "constriction-upper", "resnorms", "--repeat", "1",
                     "--json", str(path)]) == 0
@@ -185,15 +196,9 @@ def test_bench_scenes_reports_a_scene_that_fails_and_goes_on(tmp_path, monkeypat
     from verification import bench_scenes as bs
     from verification.paper_scenes import runner
 
-    def fake_run(scene, out, progress=False):
-        runner.kind_for(scene)
-        if scene.name == "swelling-lbc":
-            raise runner.SceneRunError("scene swelling-lbc: step 7 failed; the last state ...")
-        return {"steps": [{"iterations": 2, "cuts": 0}] * 3}
-    monkeypatch.setattr(runner, "run_scene", fake_run)
-    marching = importlib.import_module("reference.coupling.march")
-    monkeypatch.setattr(marching, "march", lambda pb, x0, times, **kw:
-                        types.SimpleNamespace(states=[x0, x0 + 1e-3]))
+    _stub_scene_runs(monkeypatch, runner, steps=[{"iterations": 2, "cuts": 0}] * 3,
+                     failing={"swelling-lbc": "scene swelling-lbc: step 7 failed; the "
+                                              "last state ..."})
     path = tmp_path / "s.json"
     assert bs.main(["--scenes", "swelling-lbc", "constriction-upper", "--repeat", "1",
                     "--json", str(path)]) == 0
