@@ -22,7 +22,9 @@ time dependent): u = g(t) u_0(X) with u_0 = ``exact_displacement``; the collagen
 ``_exact_fields`` (recovered from its rho0^f, not retyped), so that J^* = 1/(1 - 0.03 s q):
 cavitated (p = 0) where s > 0, compressed where s < 0, about half the domain each and the
 switch fixed in time (q > 0). ``time_dependent=True``: g = 1 + t/2, q = 1 + 0.3 sin(2t);
-otherwise g = q = 1 (then the mechanics problem is exactly ``manufactured(geometry, fluid)``).
+otherwise g = q = 1 (then the mechanics problem is exactly ``manufactured(geometry, fluid,
+mismatch=3/100)``: the coupled studies keep the 3 % mismatch, the mechanics studies use 10 %,
+``_mismatch``).
 p is the law on these fields (the p equation has no forcing); b0 = -DIV P (complex step of
 the compiled law, :func:`mms.mechanics.manufactured_mechanics`); f_f = d rho0^f/dt
 + DIV M^f - Pi^f with every derivative from ``sympy.diff`` (axisymmetric

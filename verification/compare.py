@@ -6,10 +6,15 @@
 RESULT: a CSV with a header row (columns ``x``, then ``y``, ``z`` as the geometry needs,
 ``t`` where the problem is time-dependent, then one column per field), or any mesh file
 meshio reads (VTU, XDMF, ...; point data), or a ParaView ``.pvd`` time series of them.
-``--field NAME=OURS[:UNIT]`` maps a column / point-data array NAME of the result to our
-quantity OURS, optionally stating its unit, which must be ours (no conversion: a mismatch
-is an error); without ``--field`` every column that has the name of one of our
-quantities is compared.
+For a manufactured problem with no coordinates (an ODE in t: the ``collagen-time-*``
+studies, whose domain is the time interval), a CSV with a column ``t`` and the field
+columns only, one row per time (any number of times); a CSV with coordinate columns is
+then bad input. ``--field NAME=OURS[:UNIT]`` maps a column / point-data array NAME of the
+result to our quantity OURS, optionally stating its unit, which must be ours (no
+conversion: a mismatch is an error); OURS may be ``Q[k]``, component k (row-major) of our
+vector or tensor quantity Q (a CSV column holds one component). Without ``--field`` every
+column that has the name of one of our quantities, or is named ``Q[k]`` for one, is
+compared.
 
 The reference (``--against``):
 - a manufactured study of ``growthref converge --list`` (its exact fields, from the same
@@ -27,20 +32,23 @@ The reference (``--against``):
   triple the band is 0 and the report says so; to either, 64 eps of the field's largest
   value is added (the interpolation's round-off at our own nodes).
 
-Reported per field: the maximum difference and where it is; the L2 difference (the FE
+Reported per field: the maximum difference and where it is (coordinates, then t; of an
+ODE: t, the row's time); the L2 difference (the FE
 norm of the difference's P1/Q1 interpolant for a mesh; the root mean square over the
 points for a CSV) and, for nodal data on a mesh, the H1 semi-norm; agreement when the
 maximum difference is at most ``--tol`` plus our band. For several results (successive
 meshes of the other code), its observed order from the maximum differences against
-h = extent / n_points^(1/dim). Exit 0 when every field of every result agrees, 1 when not,
-2 on bad input (a missing field, mismatched units, points outside our domain, a
-time-dependent reference without times: each named).
+h = extent / n_points^(1/dim) (of an ODE: the time range / n_rows, so the order in the time
+step). Exit 0 when every field of every result agrees, 1 when not,
+2 on bad input (a missing field, mismatched units, points outside our domain or time
+interval, a time-dependent reference without times, coordinates for an ODE: each named).
 """
 
 from __future__ import annotations
 
 import csv
 import math
+import re
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,6 +67,9 @@ class Snapshot:
     t: float | None
     fields: dict[str, np.ndarray]            # name -> (n,) or (n, k)
     mesh: object | None = None               # meshio.Mesh when read from a mesh file
+    times: np.ndarray | None = None          # (n,): one time per row, t None: a CSV of an
+                                             # ODE in t (points (n, 0)), or one with
+                                             # coordinates and several times (bad input)
 
 
 @dataclass
@@ -70,6 +81,7 @@ class Reference:
     time_dependent: bool
     band: dict = field(default_factory=dict)  # ours -> our error band (same units)
     note: str = ""
+    time_interval: tuple | None = None       # (t0, t1) s: the domain of an ODE (dim 0)
 
 
 # ------------------------------------------------------------------ reading results
@@ -92,13 +104,20 @@ def read_result(path: str, time: float | None = None) -> list[Snapshot]:
     return [_read_mesh(p, time)]
 
 
+_CSV_HEADER = ("expected a header row starting with column 'x' (then y, z as needed, t if "
+               "time-dependent, then fields)")
+
+
 def _read_csv(p: Path, time: float | None) -> Snapshot:
+    """A snapshot at one time (columns x[, y, z][, t], fields); a header with a column t
+    and no coordinate (the CSV of an ODE in t): one time per row, ``times``."""
     with open(p, newline="") as fh:
         rows = list(csv.reader(fh))
-    if not rows or "x" not in rows[0]:
-        raise CompareInputError(f"{p}: expected a header row starting with column 'x' "
-                                f"(then y, z as needed, t if time-dependent, then fields)")
-    head = [h.strip() for h in rows[0]]
+    head = [h.strip() for h in rows[0]] if rows else []
+    ode = bool(rows) and "x" not in rows[0] and "t" in head and not {"x", "y", "z"} & set(head)
+    if not rows or ("x" not in rows[0] and not ode):
+        raise CompareInputError(f"{p}: {_CSV_HEADER}; or, for a study with no coordinates "
+                                f"(an ODE in t), columns t and the fields")
     try:
         data = np.array([[float(v) for v in r] for r in rows[1:] if r], dtype=float)
     except ValueError as exc:
@@ -106,17 +125,20 @@ def _read_csv(p: Path, time: float | None) -> Snapshot:
     if data.ndim != 2 or data.shape[1] != len(head):
         raise CompareInputError(f"{p}: every row must have {len(head)} values")
     cols = {h: data[:, i] for i, h in enumerate(head)}
+    if ode:
+        return Snapshot(str(p), np.zeros((data.shape[0], 0)), None,
+                        {h: cols[h] for h in head if h != "t"}, times=cols["t"])
     coords = [c for c in ("x", "y", "z") if c in cols]
     pts = np.stack([cols[c] for c in coords], axis=1)
-    t = time
+    t, times = time, None
     if "t" in cols:
         ts = np.unique(cols["t"])
-        if ts.size != 1:
-            raise CompareInputError(f"{p}: column t holds {ts.size} times; give one time "
-                                    f"per file (or a .pvd series)")
-        t = float(ts[0])
+        if ts.size == 1:
+            t = float(ts[0])
+        else:                # bad input, named by compare (which knows the reference)
+            t, times = None, cols["t"]
     fields = {h: cols[h] for h in head if h not in ("x", "y", "z", "t")}
-    return Snapshot(str(p), pts, t, fields)
+    return Snapshot(str(p), pts, t, fields, times=times)
 
 
 def _read_mesh(p: Path, time: float | None) -> Snapshot:
@@ -280,7 +302,8 @@ def _study_reference(study: str) -> Reference:
             return arr[0] if n == 1 else arr
         quantities[name] = (evaluate, q.unit)
     return Reference(study, len(X), tuple(mp.bounds), quantities, dependent,
-                     note=f"the exact fields of the manufactured study {study}")
+                     note=f"the exact fields of the manufactured study {study}",
+                     time_interval=None if X else mp.time_interval)
 
 
 def _crosscheck_reference(case: str) -> Reference:
@@ -324,7 +347,9 @@ def _norms(snap: Snapshot, diff: np.ndarray) -> dict:
     pointwise = np.abs(diff) if diff.ndim == 1 else np.linalg.norm(diff, axis=1)
     i = int(np.argmax(pointwise))
     out = {"max": float(pointwise[i]), "where_max": snap.points[i].tolist()}
-    if snap.t is not None:
+    if snap.times is not None:                      # an ODE: the row's time
+        out["where_max"] = out["where_max"] + [float(snap.times[i])]
+    elif snap.t is not None:
         out["where_max"] = out["where_max"] + [snap.t]
     fe = _fe_norms(snap, diff) if snap.mesh is not None else None
     if fe is None:
@@ -363,24 +388,79 @@ def _fe_norms(snap: Snapshot, diff: np.ndarray) -> dict | None:
     return {"L2": math.sqrt(l2), "H1_semi": math.sqrt(h1)}
 
 
+_COMPONENT = re.compile(r"(\w+)\[(\d+)\]")
+
+
+def _ours(ref: Reference, ours: str):
+    """(f, unit, component) of our quantity ``ours``: a name, or ``Q[k]`` (component k,
+    row-major, of the quantity Q); None when we have no such quantity."""
+    if ours in ref.quantities:
+        return (*ref.quantities[ours], None)
+    m = _COMPONENT.fullmatch(ours)
+    if m and m[1] in ref.quantities:
+        return (*ref.quantities[m[1]], int(m[2]))
+    return None
+
+
+def _our_values(ref: Reference, ours: str, snap: Snapshot) -> np.ndarray:
+    """Our ``ours`` at the snapshot's points (and times): (n,) or (n, k)."""
+    f, _, k = _ours(ref, ours)
+    mine = f(snap.points.T, snap.times if snap.times is not None else snap.t)
+    if k is not None:
+        if mine.ndim == 1 or k >= mine.shape[0]:
+            raise CompareInputError(f"{ours}: our {_COMPONENT.fullmatch(ours)[1]} has "
+                                    f"{1 if mine.ndim == 1 else mine.shape[0]} component(s)")
+        return mine[k]
+    return mine if mine.ndim == 1 else mine.T
+
+
+def _check_points(snap: Snapshot, ref: Reference) -> None:
+    """The snapshot's coordinates (or, for an ODE in t, its times) in our domain."""
+    if ref.dim == 0 and snap.points.shape[1]:
+        span = ("" if ref.time_interval is None else
+                " t in [{:g}, {:g}] s".format(*ref.time_interval))
+        raise CompareInputError(
+            f"{snap.source}: {ref.name} is an ODE in t with no coordinates (its domain: the "
+            f"time interval{span}); the result has {snap.points.shape[1]} coordinate(s) "
+            f"({', '.join('xyz'[:snap.points.shape[1]])}): give a CSV with a column t and "
+            f"the field columns only")
+    if snap.points.shape[1] == 0 and ref.dim:
+        raise CompareInputError(f"{snap.source}: {_CSV_HEADER}: {ref.name} has {ref.dim} "
+                                f"coordinates (columns t and fields alone are for a study "
+                                f"with none, an ODE in t)")
+    if snap.points.shape[1] and snap.times is not None:
+        raise CompareInputError(f"{snap.source}: column t holds {np.unique(snap.times).size} "
+                                f"times; give one time per file (or a .pvd series)")
+    if snap.points.shape[1] != ref.dim:
+        raise CompareInputError(f"{snap.source}: {snap.points.shape[1]} coordinates, "
+                                f"{ref.name} has {ref.dim}")
+    for k, (lo, hi) in enumerate(ref.bounds):
+        slack = 1e-9 * max(hi - lo, 1e-300)
+        bad = np.flatnonzero((snap.points[:, k] < lo - slack)
+                             | (snap.points[:, k] > hi + slack))
+        if bad.size:
+            raise CompareInputError(
+                f"{snap.source}: point {bad[0]} at {snap.points[bad[0]].tolist()} is "
+                f"outside our domain ({'xyz'[k]} in [{lo:g}, {hi:g}])")
+    if snap.times is not None and ref.time_interval is not None:
+        lo, hi = ref.time_interval
+        slack = 1e-9 * max(hi - lo, 1e-300)
+        bad = np.flatnonzero((snap.times < lo - slack) | (snap.times > hi + slack))
+        if bad.size:
+            raise CompareInputError(f"{snap.source}: row {bad[0]} at t = {snap.times[bad[0]]:g}"
+                                    f" s is outside the time interval of {ref.name} "
+                                    f"(t in [{lo:g}, {hi:g}] s)")
+
+
 def compare(snaps: list[Snapshot], ref: Reference, field_map: dict, tol: float) -> dict:
     results = []
     for snap in snaps:
-        if snap.points.shape[1] != ref.dim:
-            raise CompareInputError(f"{snap.source}: {snap.points.shape[1]} coordinates, "
-                                    f"{ref.name} has {ref.dim}")
-        for k, (lo, hi) in enumerate(ref.bounds):
-            slack = 1e-9 * max(hi - lo, 1e-300)
-            bad = np.flatnonzero((snap.points[:, k] < lo - slack)
-                                 | (snap.points[:, k] > hi + slack))
-            if bad.size:
-                raise CompareInputError(
-                    f"{snap.source}: point {bad[0]} at {snap.points[bad[0]].tolist()} is "
-                    f"outside our domain ({'xyz'[k]} in [{lo:g}, {hi:g}])")
-        if ref.time_dependent and snap.t is None:
+        _check_points(snap, ref)
+        if ref.time_dependent and snap.t is None and snap.times is None:
             raise CompareInputError(f"{snap.source}: {ref.name} depends on time: give a "
                                     f"column t, a .pvd series, or --time")
-        mapping = field_map or {n: (n, None) for n in snap.fields if n in ref.quantities}
+        mapping = field_map or {n: (n, None) for n in snap.fields
+                                if _ours(ref, n) is not None}
         if not mapping:
             raise CompareInputError(f"{snap.source}: no field to compare: its fields "
                                     f"{sorted(snap.fields)}, ours {sorted(ref.quantities)} "
@@ -390,19 +470,20 @@ def compare(snaps: list[Snapshot], ref: Reference, field_map: dict, tol: float) 
             if name not in snap.fields:
                 raise CompareInputError(f"{snap.source}: no field {name!r} (it has "
                                         f"{sorted(snap.fields)})")
-            if ours not in ref.quantities:
+            if _ours(ref, ours) is None:
                 raise CompareInputError(f"--field {name}={ours}: we have no quantity "
                                         f"{ours!r} ({sorted(ref.quantities)})")
-            f, our_unit = ref.quantities[ours]
+            _, our_unit, _ = _ours(ref, ours)
             if unit is not None and unit != our_unit:
                 raise CompareInputError(f"--field {name}={ours}:{unit}: the unit of {ours} is "
                                         f"{our_unit!r}, not {unit!r} (no conversion is made)")
             theirs = snap.fields[name]
-            mine = f(snap.points.T, snap.t)
-            mine = mine if mine.ndim == 1 else mine.T
+            mine = _our_values(ref, ours, snap)
             if mine.shape != theirs.shape:
                 raise CompareInputError(f"{snap.source}: field {name} has shape "
-                                        f"{theirs.shape}, our {ours} has {mine.shape}")
+                                        f"{theirs.shape}, our {ours} has {mine.shape}"
+                                        + (f" (a column holds one component: name it "
+                                           f"{ours}[k])" if theirs.ndim == 1 else ""))
             r = _norms(snap, theirs - mine)
             r["band"] = float(ref.band.get(ours, 0.0))
             r["tolerance"] = float(tol + r["band"])
@@ -410,10 +491,15 @@ def compare(snaps: list[Snapshot], ref: Reference, field_map: dict, tol: float) 
             r["ours"] = ours
             fields[name] = r
         n, dim = snap.points.shape
-        extent = float(np.max(np.ptp(snap.points, axis=0)))
-        results.append({"source": snap.source, "t": snap.t, "n_points": n,
-                        "h": extent / n ** (1.0 / dim), "fields": fields,
-                        "agrees": all(v["agrees"] for v in fields.values())})
+        entry = {"source": snap.source, "t": snap.t, "n_points": n}
+        if snap.times is not None:               # an ODE: h is the time step's scale
+            extent, dim = float(np.ptp(snap.times)), 1
+            entry["t_range"] = [float(snap.times.min()), float(snap.times.max())]
+        else:
+            extent = float(np.max(np.ptp(snap.points, axis=0)))
+        entry.update({"h": extent / n ** (1.0 / dim), "fields": fields,
+                      "agrees": all(v["agrees"] for v in fields.values())})
+        results.append(entry)
     out = {"agrees": all(r["agrees"] for r in results), "against": ref.name,
            "reference": ref.note, "fields": results[-1]["fields"], "results": results}
     if len(results) >= 2:
@@ -423,7 +509,7 @@ def compare(snaps: list[Snapshot], ref: Reference, field_map: dict, tol: float) 
         for name in results[-1]["fields"]:
             h = [r["h"] for r in results]
             e = [r["fields"][name]["max"] for r in results]
-            if all(v > 0 for v in e) and len(set(h)) == len(h):
+            if all(v > 0 for v in e + h) and len(set(h)) == len(h):
                 orders[name] = {
                     "fit": float(fitted_order(h, e)),
                     "finest_pair": float(math.log(e[-2] / e[-1]) / math.log(h[-2] / h[-1]))}
@@ -436,8 +522,9 @@ def text(report: dict) -> list[str]:
     for r in report["results"]:
         for name, v in r["fields"].items():
             where = ", ".join(f"{c:.4g}" for c in v["where_max"])
+            where = f"t = {where}" if "t_range" in r else f"({where})"     # an ODE: its t
             lines.append(f"  {Path(r['source']).name} {name} (ours {v['ours']}): max "
-                         f"{v['max']:.3e} at ({where}), L2 {v['L2']:.3e}"
+                         f"{v['max']:.3e} at {where}, L2 {v['L2']:.3e}"
                          + (f", H1 {v['H1_semi']:.3e}" if "H1_semi" in v else "")
                          + f"; tolerance {v['tolerance']:.3e}: "
                          + ("agrees" if v["agrees"] else "DISAGREES"))
@@ -458,18 +545,18 @@ def plot(report: dict, snaps: list[Snapshot], ref: Reference, path: str) -> None
     fig, ax = plt.subplots(figsize=(7, 4.2))
     for snap, r in zip(snaps, report["results"]):
         for name, v in r["fields"].items():
-            f, _ = ref.quantities[v["ours"]]
-            d = snap.fields[name] - f(snap.points.T, snap.t)
+            d = snap.fields[name] - _our_values(ref, v["ours"], snap)
             d = d if d.ndim == 1 else np.linalg.norm(d, axis=1)
-            if snap.points.shape[1] == 1:
-                order = np.argsort(snap.points[:, 0])
-                ax.plot(snap.points[order, 0], d[order], "-",
-                        label=f"{Path(snap.source).name}: {name}")
+            if snap.times is not None or snap.points.shape[1] == 1:     # along t or x
+                s = snap.times if snap.times is not None else snap.points[:, 0]
+                order = np.argsort(s)
+                ax.plot(s[order], d[order], "-", label=f"{Path(snap.source).name}: {name}")
             else:
                 ax.plot(np.abs(d), ".", ms=2, label=f"{Path(snap.source).name}: {name}")
             ax.axhline(v["tolerance"], color="k", lw=0.6)
             ax.axhline(-v["tolerance"], color="k", lw=0.6)
-    ax.set_xlabel("x" if snaps[0].points.shape[1] == 1 else "point index")
+    ax.set_xlabel("t (s)" if snaps[0].times is not None else
+                  "x" if snaps[0].points.shape[1] == 1 else "point index")
     ax.set_ylabel("theirs - ours (the field's units)")
     ax.set_title(f"compare against {report['against']}: "
                  f"{'agrees' if report['agrees'] else 'does not agree'} (black: tolerance)",

@@ -170,17 +170,23 @@ off their asymptote (fitted orders 2.8 (P2), 3.8 (axisymmetric) against 2). With
 the multiplier is at least c 0.05 > 0."""
 
 
+def cavitation_level_set(geometry: str, coords: tuple):
+    """s of the cavitating cases (sympy): x - 0.43 (1D), (r^2 + z)/2 - 0.43 (axisymmetric);
+    the compressed branch on s >= 0, the cavitated on s < 0 (:func:`_switch_distance` is
+    its numerical twin)."""
+    if geometry == "1d":
+        return coords[0] - CAVITATION_SURFACE
+    r, z = coords
+    return (r**2 + z) / 2 - CAVITATION_SURFACE
+
+
 def case_cavitating(geometry: str, *, jump=CAVITATION_JUMP) -> Case:
     """:func:`case_1d` / :func:`case_axi` with the field crossing the cavitation switch:
     rho^f - rho0_ini = 2 s^3 on the compressed side s >= 0 and 2 s^3 - ``jump`` on the
     cavitated side (see :data:`CAVITATION_JUMP`; ``jump=0``: a continuous field, in 1D the
     first attempt's, whose free boundary is degenerate)."""
     base = {"1d": case_1d, "axisymmetric": case_axi}[geometry]()
-    if geometry == "1d":
-        s = base.coords[0] - CAVITATION_SURFACE
-    else:
-        r, z = base.coords
-        s = (r**2 + z) / 2 - CAVITATION_SURFACE
+    s = cavitation_level_set(geometry, base.coords)
     u = sp.Piecewise((1 + 2 * s**3, s >= 0), (1 - sp.sympify(jump) + 2 * s**3, True))
     return Case(base.name + "-cavitating", base.geometry, base.coords, base.F, u, base.div_v,
                 base.dirichlet, base.neumann, base.mesh)
@@ -191,7 +197,10 @@ def cavitating_manufactured(case: Case, params: dict = MMS_PARAMS, **kw):
     its piecewise field built separately by :func:`mms.fluid_transport.fluid_manufactured`
     (each with the cavitation switch in the law, on its own side of it: rho >= rho0_ini
     on s >= 0, < rho0_ini on s < 0) and joined at s = 0 (nested sympy Piecewise
-    conditions do not lambdify)."""
+    conditions do not lambdify). The switch is the explicit level set
+    :func:`cavitation_level_set`, no root found numerically: ``exprs`` keeps both branches'
+    expressions (``compressed``, ``cavitated``) and ``verification.mms_export`` joins them
+    as sympy ``Piecewise((compressed, s >= 0), (cavitated, True))``."""
     from mms.fluid_transport import ManufacturedFluid
 
     mk = lambda u: fluid_manufactured(u, case.F, case.coords, t_sym, geometry=case.geometry,
@@ -955,9 +964,88 @@ def collagen_parameters(law: str, t_end: float) -> dict:
     return out
 
 
+@dataclass(frozen=True)
+class CollagenTimeCase:
+    """The manufactured ODE of the collagen time studies, d rho0^c/dt = Pi^c(t),
+    rho0^c(0) = ``rho0_c_ini``, on a batch of three points (:func:`collagen_time_case`).
+
+    Sympy (amplitude 1): ``t`` (nonnegative), ``driver`` (rho0^f(t) or rho^s(t), named
+    ``driver_name``), ``Pi`` = Pi^c(t) (the twin law at the driver), ``gain`` = int_0^t
+    Pi^c (rho0^c(t) = rho0_c_ini + a gain(t)). Batch point k has amplitude
+    ``amplitudes[k]``: first_order, the driver's deviation rho0^f - rho0_f_ini scaled by
+    a_k (Pi^c is linear in it, so Pi^c and the gain scale by a_k); michaelis_menten,
+    a_k = 1. Numerical (what the solver is given, t a float -> (3,)): ``driver_values``
+    and ``source``; ``drv`` is the lambdified driver (amplitude 1)."""
+
+    law: str
+    t: sp.Symbol
+    driver_name: str
+    driver: object
+    Pi: object
+    amplitudes: np.ndarray
+    rho0_c_ini: float
+    driver_values: object
+    source: object
+    drv: object
+    J: float | None = None
+
+    def exact_gain(self, t_end: float) -> float:
+        """int_0^t_end Pi^c dt by sympy (the study's exact gain)."""
+        return float(sp.integrate(self.Pi, (self.t, 0, t_end)))
+
+    @property
+    def gain(self):
+        """int_0^t Pi^c(s) ds, a sympy expression of ``t``."""
+        s = sp.Dummy("s", nonnegative=True)
+        return sp.integrate(self.Pi.subs(self.t, s), (s, 0, self.t))
+
+
+def collagen_time_case(law: str = "first_order") -> CollagenTimeCase:
+    """The collagen time studies' problem (:class:`CollagenTimeCase`).
+
+    first_order: rho0^f(t) = 400 + 10 (1 - exp(-t/5)) (the bath filling the pores),
+    Pi^c = k^f (rho0^f - 400), k^f = 0.07 1/s (SWELLING values), amplitudes 0.5, 1, 2.
+    michaelis_menten: rho^s(t) = 0.05 + 0.95 exp(-t/4), J = 1.05, TENDON k_max, rho_cell,
+    rho^s_m, amplitudes 1, 1, 1."""
+    from mms.sources import first_order_fluid_sink as sink_twin
+    from mms.sources import michaelis_menten as mm_twin
+    from reference.parameters import SWELLING, TENDON
+    from reference.transport.collagen import (
+        first_order_collagen_source,
+        michaelis_menten_collagen_source,
+    )
+
+    tt = sp.Symbol("t", nonnegative=True)
+    amp = np.array([0.5, 1.0, 2.0])
+    if law == "first_order":
+        rho_f = SWELLING.rho0_f_ini + 10 * (1 - sp.exp(-tt / 5))
+        Pi = sink_twin(rho0_f=rho_f, rho0_f_ini=SWELLING.rho0_f_ini, k_f=sp.Rational(7, 100))["c"]
+        drv = sp.lambdify(tt, rho_f)
+        driver_values = lambda t: SWELLING.rho0_f_ini + amp * (drv(t) - SWELLING.rho0_f_ini)
+        source = lambda t: first_order_collagen_source(
+            rho0_f=driver_values(t), rho0_f_ini=SWELLING.rho0_f_ini, k_f=SWELLING.k_f)
+        return CollagenTimeCase(law, tt, "rho0_f", rho_f, Pi, amp, SWELLING.rho0_c_ini,
+                                driver_values, source, drv)
+    if law == "michaelis_menten":
+        rho_s = sp.Rational(1, 20) + sp.Rational(19, 20) * sp.exp(-tt / 4)
+        J = 1.05
+        Pi = J * mm_twin(rho_s=rho_s, rho_cell=TENDON.rho_cell, k_max=TENDON.k_max,
+                         rho_s_m=TENDON.rho_s_m)["c"]
+        drv = sp.lambdify(tt, rho_s)
+        amp = np.ones(3)
+        driver_values = lambda t: drv(t) * np.ones(3)
+        source = lambda t: michaelis_menten_collagen_source(
+            rho_s=driver_values(t), J=J, rho_cell=TENDON.rho_cell, k_max=TENDON.k_max,
+            rho_s_m=TENDON.rho_s_m)
+        return CollagenTimeCase(law, tt, "rho_s", rho_s, Pi, amp, SWELLING.rho0_c_ini,
+                                driver_values, source, drv, J)
+    raise ValueError(f"law must be 'first_order' or 'michaelis_menten', got {law!r}")
+
+
 def collagen_time_study(scheme: str, dts, *, study: str, law: str = "first_order",
                         caps=None, t_end: float = 20.0, lag_source: bool = False) -> StudyResult:
-    """d rho0^c/dt = Pi^c with a prescribed driver; exact rho0^c by sympy integration.
+    """d rho0^c/dt = Pi^c with a prescribed driver; exact rho0^c by sympy integration
+    (the problem: :func:`collagen_time_case`, also exported by ``growthref mms export``).
 
     first_order: rho0^f(t) = 400 + 10 (1 - exp(-t/5)) (the bath filling the pores),
     Pi^c = k^f (rho0^f - 400), k^f = 0.07 1/s (SWELLING values).
@@ -968,38 +1056,12 @@ def collagen_time_study(scheme: str, dts, *, study: str, law: str = "first_order
     ``caps`` None: the a-priori cap 10 t_end dt_min^p max_t |d^(p+1) rho0^c / dt^(p+1)|
     relative to the gain, i.e. 10 t_end dt_min^p max_t |d^p Pi^c / dt^p| / |gain|.
     """
-    from mms.sources import first_order_fluid_sink as sink_twin
-    from mms.sources import michaelis_menten as mm_twin
-    from reference.parameters import SWELLING, TENDON
-    from reference.transport.collagen import (
-        first_order_collagen_source,
-        integrate_collagen,
-        michaelis_menten_collagen_source,
-    )
+    from reference.transport.collagen import integrate_collagen
 
-    tt = sp.Symbol("t", nonnegative=True)
-    amp = np.array([0.5, 1.0, 2.0])
-    if law == "first_order":
-        rho_f = SWELLING.rho0_f_ini + 10 * (1 - sp.exp(-tt / 5))
-        Pi = sink_twin(rho0_f=rho_f, rho0_f_ini=SWELLING.rho0_f_ini, k_f=sp.Rational(7, 100))["c"]
-        drv = sp.lambdify(tt, rho_f)
-        source = lambda t: first_order_collagen_source(
-            rho0_f=SWELLING.rho0_f_ini + amp * (drv(t) - SWELLING.rho0_f_ini),
-            rho0_f_ini=SWELLING.rho0_f_ini, k_f=SWELLING.k_f)
-    elif law == "michaelis_menten":
-        rho_s = sp.Rational(1, 20) + sp.Rational(19, 20) * sp.exp(-tt / 4)
-        J = 1.05
-        Pi = J * mm_twin(rho_s=rho_s, rho_cell=TENDON.rho_cell, k_max=TENDON.k_max,
-                         rho_s_m=TENDON.rho_s_m)["c"]
-        drv = sp.lambdify(tt, rho_s)
-        amp = np.ones(3)
-        source = lambda t: michaelis_menten_collagen_source(
-            rho_s=drv(t) * np.ones(3), J=J, rho_cell=TENDON.rho_cell, k_max=TENDON.k_max,
-            rho_s_m=TENDON.rho_s_m)
-    else:
-        raise ValueError(f"law must be 'first_order' or 'michaelis_menten', got {law!r}")
-    exact_gain = float(sp.integrate(Pi, (tt, 0, t_end)))
-    c0 = SWELLING.rho0_c_ini
+    case = collagen_time_case(law)
+    tt, Pi, amp, source = case.t, case.Pi, case.amplitudes, case.source
+    exact_gain = case.exact_gain(t_end)
+    c0 = case.rho0_c_ini
     exact = c0 + amp * exact_gain
     levels = []
     for dt in dts:
@@ -1034,13 +1096,17 @@ def collagen_time_study(scheme: str, dts, *, study: str, law: str = "first_order
                        units=study_units("1d", {"": "1"}, ["max"], refine="dt"))
 
 
+COLLAGEN_TIME_DTS = {"quick": (1.0, 0.5, 0.25), "full": (1.0, 0.5, 0.25, 0.125, 0.0625)}
+"""The registered collagen time studies' steps (s), quick and full; t_end the default 20 s
+of :func:`collagen_time_study`, the law first_order."""
+
 # caps: the a-priori truncation bound of collagen_time_study (caps None)
 for _s in ("be", "bdf2", "cn"):
     def _make(s=_s):
         @register_study(f"collagen-time-{s}", "massbalance1",
                         f"collagen rate equation, first-order source, scheme {s}")
         def run(quick: bool = True) -> StudyResult:
-            dts = (1.0, 0.5, 0.25) if quick else (1.0, 0.5, 0.25, 0.125, 0.0625)
+            dts = COLLAGEN_TIME_DTS["quick" if quick else "full"]
             return collagen_time_study(s, dts, study=f"collagen-time-{s}")
         return run
     _make()

@@ -50,7 +50,7 @@ XA = sp.symbols("R Z", positive=True)
 def _exact_fields(geometry: str, growth: bool = True, interface: str = "aligned",
                   amplitude=1, mismatch=sp.Rational(3, 100)):
     """Concentrations (sympy): collagen growth rho0_c/rho0_c_ini = 1 + 0.15 z^2 x, and a
-    fluid growth J^gf = J(u_exact) (1 - 0.03 s(X)), so that J^* = J/J^gf = 1/(1 - 0.03 s)
+    fluid growth J^gf = J(u_exact) (1 - 0.1 s(X)), so that J^* = J/J^gf = 1/(1 - 0.1 s)
     > 1 (cavitated, fluid stress 0) where s > 0 and < 1 (compressed) where s < 0, about
     half the domain each. ``interface="aligned"``: s = cos(pi z), the switch is the plane
     z = 1/2, a face of every mesh with an even number of elements per side;
@@ -111,14 +111,18 @@ def symbolic_law(fluid: str, kappa_f: float = KAPPA_F_MMS):
 
 @functools.lru_cache(maxsize=16)
 def manufactured(geometry: str, fluid: str, *, growth: bool = True, hoop_sign: int = 1,
-                 interface: str = "aligned", amplitude=1, kappa_f: float = KAPPA_F_MMS):
-    """The manufactured problem (cached: building the compiled law takes seconds)."""
+                 interface: str = "aligned", amplitude=1, kappa_f: float = KAPPA_F_MMS,
+                 mismatch=None):
+    """The manufactured problem (cached: building the compiled law takes seconds).
+    ``mismatch``: the fluid growth mismatch of ``_exact_fields`` (a sympy number; default
+    ``_mismatch(kappa_f, interface)``)."""
     X = X3 if geometry == "3d" else XA
     u = exact_displacement(geometry, amplitude)
     case = manufactured_mechanics(u, X, geometry=geometry,
                                   first_piola=symbolic_law(fluid, kappa_f),
                                   fields=_exact_fields(geometry, growth, interface, amplitude,
-                                                       _mismatch(kappa_f)),
+                                                       _mismatch(kappa_f, interface)
+                                                       if mismatch is None else mismatch),
                                   axes=_axes_sym(geometry), hoop_sign=hoop_sign)
     case.record = {"displacement": [str(c) for c in u], "amplitude": str(amplitude),
                    "growth": growth, "interface": interface, "hoop_sign": hoop_sign,
@@ -127,14 +131,28 @@ def manufactured(geometry: str, fluid: str, *, growth: bool = True, hoop_sign: i
     return case
 
 
-def _mismatch(kappa_f: float):
-    """The fluid growth mismatch 1 - J^*^-1 of ``_exact_fields``: 3 % at KAPPA_F_MMS, scaled
+def _mismatch(kappa_f: float, interface: str = "aligned"):
+    """The fluid growth mismatch 1 - J^*^-1 of ``_exact_fields``: 10 % at KAPPA_F_MMS, scaled
     by KAPPA_F_MMS / kappa_f above it so that the fluid stress kappa_f (J^* - 1) stays of
-    the network's size (a 3 % compression at the paper's 1e9 Pa would be a 3e7 Pa stress,
-    and the problem a test of that stress alone)."""
+    the network's size (a 10 % compression at the paper's 1e9 Pa would be a 1e8 Pa stress,
+    and the problem a test of that stress alone).
+
+    Why 10 %: the fluid stress must move u by more than the Q1 discretisation error of the
+    quick meshes when its law is 10 % wrong, or a Q1 study cannot see that error. At 3 %
+    (fluid stress ~ 600 Pa) kappa_f x1.1 moved u by 1.5e-4 m in L2, the same in 3D and
+    axisymmetric, below the Q1 errors of n = 8 (5.3e-4, 3D) and n = 16 (1.5e-4, axi): both
+    quick Q1 studies passed with it. The shift is linear in the mismatch, so 10 % makes it
+    ~ 5e-4 m, above the finest quick errors (3D n = 12: 2.3e-4, axi n = 32: 3.6e-5).
+
+    ``interface="cut"`` keeps 3 %: there the quadrature of the elements the switch cuts
+    commits a consistency error proportional to the kink of the fluid stress, i.e. to the
+    mismatch (``mech-axi-q2-upper-cut``: at 10 % its L2 error on n = 64 exceeds the cap of
+    100x the interpolation error, 4.0e-6 against 2.3e-6); that study is about the kink's
+    orders, and its Q2 errors see a 10 % error in kappa_f at 3 %."""
+    base = sp.Rational(3, 100) if interface == "cut" else sp.Rational(1, 10)
     if kappa_f <= KAPPA_F_MMS:
-        return sp.Rational(3, 100)
-    return sp.Rational(3, 100) * sp.nsimplify(KAPPA_F_MMS / kappa_f)
+        return base
+    return base * sp.nsimplify(KAPPA_F_MMS / kappa_f)
 
 
 def mms_mesh(geometry: str, n: int):
@@ -197,11 +215,14 @@ def solve_mms(geometry: str, order: int, fluid: str, n: int, *, formulation: str
     solver = MechanicsSolver(problem)
     if assembler_class is not None:                  # negative controls swap the kernel
         solver.asm.__class__ = assembler_class
-    if initial not in ("rest", "interpolant"):
-        raise ValueError(f"initial must be 'rest' or 'interpolant', got {initial!r}")
     u0 = None
-    if initial == "interpolant":
+    if isinstance(initial, np.ndarray):
+        u0 = initial
+    elif initial == "interpolant":
         u0 = case.displacement(solver.basis.doflocs).T.ravel()
+    elif initial != "rest":
+        raise ValueError(f"initial must be 'rest', 'interpolant' or a displacement vector, "
+                         f"got {initial!r}")
     sol = solver.solve(n_steps=n_steps, max_cuts=max_cuts, line_search=line_search, u0=u0)
     wall = time.perf_counter() - t0
     return displacement_errors(mesh, geometry, order, sol.u, case), solver, sol, wall
@@ -223,6 +244,8 @@ def displacement_errors(mesh, geometry: str, order: int, u: np.ndarray, case) ->
 
 LEVELS = {  # (geometry, order): quick levels, full levels (elements per side)
     ("3d", 1): ([2, 4, 8], [4, 8, 16]),
+    ("3d", 1, "upper"): ([4, 8, 12], [4, 8, 16]),   # finest quick error below kappa_f's shift
+    ("axisymmetric", 1, "upper"): ([4, 8, 16, 32], [4, 8, 16, 32, 64]),   # (``_mismatch``)
     ("3d", 2): ([2, 4, 6], [2, 4, 6, 8]),
     ("axisymmetric", 1): ([4, 8, 16], [4, 8, 16, 32, 64]),
     ("axisymmetric", 2): ([4, 8, 16], [4, 8, 16, 32, 64]),
@@ -254,7 +277,8 @@ def run_order_study(name: str, geometry: str, order: int, fluid: str, quick: boo
                     expected: dict | None = None, tolerance: float = ORDER_TOL,
                     cap_factor: float | None = None) -> StudyResult:
     case = case or manufactured(geometry, fluid)
-    ns = levels or LEVELS[(geometry, order)][0 if quick else 1]
+    ns = levels or LEVELS.get((geometry, order, fluid),
+                              LEVELS[(geometry, order)])[0 if quick else 1]
     lv = []
     for n in ns:
         err, solver, sol, wall = solve_mms(geometry, order, fluid, n, formulation=formulation,
@@ -403,7 +427,8 @@ def run_cut(quick: bool = True) -> StudyResult:
 # of a smooth nonlinear elliptic system: Ciarlet, Mathematical Elasticity I, sec. 6.10;
 # quasi-optimal in H1, Aubin-Nitsche duality for L2), with the same tolerance and caps.
 FINITE_AMPLITUDE = 2
-FINITE_LEVELS = ([4, 8, 16], [4, 8, 16, 32, 64])
+FINITE_LEVELS = {1: ([4, 8, 16, 32], [4, 8, 16, 32, 64]),   # Q1: to n = 32, as the small-
+                 2: ([4, 8, 16], [4, 8, 16, 32, 64])}       # strain study (``_mismatch``)
 
 
 def _register_finite(order: int):
@@ -416,7 +441,7 @@ def _register_finite(order: int):
     def run(quick: bool = True) -> StudyResult:
         case = manufactured("axisymmetric", "upper", amplitude=FINITE_AMPLITUDE)
         return run_order_study(name, "axisymmetric", order, "upper", quick, case=case,
-                               formulation=form, levels=FINITE_LEVELS[0 if quick else 1],
+                               formulation=form, levels=FINITE_LEVELS[order][0 if quick else 1],
                                notes=f"axisymmetric Q{order} upper bound, {form}, u doubled "
                                      f"(max |GRAD u| 0.38), kappa_f = {KAPPA_F_MMS:g} Pa, "
                                      f"growth and cavitation as in the small-strain studies")
@@ -557,13 +582,15 @@ def run_locking(quick: bool = True) -> StudyResult:
 
 
 # The paper's fluid bulk modulus kappa_f = 1e9 Pa (Table parameters, kappa_f / kappa^c =
-# 5.1e4). On the growing, half-cavitated manufactured problem of the other studies Newton
-# diverges at this modulus from rest and from the interpolant of the exact u alike (the
-# residual of the interpolant, ~3e5, grows to 1e6-4e7 with chains driven to r/L -> 1 in
-# the iterates: a nearly incompressible problem whose deviatoric Newton steps overshoot
-# into the network's locking), so the paper's modulus is verified on the isochoric case of
-# mech-locking (no fluid stress at the exact solution, so u and b0 do not depend on
-# kappa_f), where the solver converges in 33-40 Newton iterations per level.
+# 5.1e4). Two studies:
+# - mech-3d-q1-paper-kappa, the isochoric case of mech-locking (no fluid stress at the exact
+#   solution, so u and b0 do not depend on kappa_f): the locking-free rates of F-bar Q1;
+# - mech-axi-q1-paper-kappa-growing, the growing, half-cavitated case of the other studies
+#   at the paper's modulus. There Newton from rest or from the interpolant of the exact u
+#   diverges (the interpolant's residual ~3e5 grows to 1e6-4e7, chains driven to r/L -> 1:
+#   a nearly incompressible problem whose deviatoric steps overshoot into the network's
+#   locking); it converges by continuation in kappa_f (PAPER_KAPPA_STAGES: each stage's
+#   solution is the next stage's first iterate; every stage is the same exact u).
 PAPER_KAPPA_LEVELS = ([2, 3, 4], [2, 3, 4, 6])
 
 
@@ -613,6 +640,111 @@ def run_paper_kappa(quick: bool = True, formulation: str = "fbar",
 register_study("mech-3d-q1-paper-kappa", "linearmombalance",
                "MMS orders at the paper's kappa_f = 1e9 Pa (3D Q1 F-bar, isochoric MMS)")(
     run_paper_kappa)
+
+
+PAPER_KAPPA_STAGES = (2e4, 2e5, 2e6, 2e7, 2e8, 1e9)    # Pa, continuation to TENDON.kappa_f
+# n = 64 in the quick form: on 8, 16, 32 a 10 % error in the network's stress is not
+# decisive against the L2 order 1 that is all theory guarantees here (orders 1.16 vs 1.41)
+PAPER_KAPPA_GROWING_LEVELS = ([16, 32, 64], [16, 32, 64, 128])
+# Poincare constant of the error norms on (R, Z) in [0.5, 1.5] x [0, 1] for e = 0 on the
+# boundary, measure R dR dZ: ||e||^2 <= 1.5 ||e||_0^2 <= 1.5 C0^2 |e|_1,0^2 <= 3 C0^2 |e|_H1^2
+# (R between 0.5 and 1.5), C0 = 1 / (pi sqrt(1/1 + 1/1)) the unweighted unit square's
+POINCARE_AXI = np.sqrt(3.0) / (np.pi * np.sqrt(2.0))
+
+
+def solve_by_kappa_continuation(geometry: str, n: int, *, stages=PAPER_KAPPA_STAGES,
+                                cavitation: bool = True, solver_cavitation: bool | None = None,
+                                formulation: str = "fbar", collagen=None):
+    """The growing upper-bound MMS at kappa_f = stages[-1], solved stage by stage (module
+    comment above); returns what :func:`solve_mms` returns for the last stage, the wall
+    time summed over the stages. ``cavitation``: the (cavitation) switch in the
+    manufactured law and (unless ``solver_cavitation`` says otherwise) in the solver's;
+    ``collagen`` the solver's collagen law (default ``WLCCollagen()``; controls swap it)."""
+    u, wall = None, 0.0
+    solver_cavitation = cavitation if solver_cavitation is None else solver_cavitation
+    for k in stages:
+        case = manufactured(geometry, "upper", kappa_f=k) if cavitation else \
+            manufactured_without_switch(geometry, k)
+        model = TissueModel(collagen or WLCCollagen(), fluid="upper", kappa_f=k,
+                            cavitation=solver_cavitation)
+        err, solver, sol, w = solve_mms(geometry, 1, "upper", n, model=model, case=case,
+                                        formulation=formulation,
+                                        initial="interpolant" if u is None else u)
+        u, wall = sol.u, wall + w
+    return err, solver, sol, wall
+
+
+@functools.lru_cache(maxsize=8)
+def manufactured_without_switch(geometry: str, kappa_f: float):
+    """The growing case with the fluid bearing tension too (no (cavitation) switch in the
+    twin's law): the contrast of ``mech-axi-q1-paper-kappa-growing``."""
+    X = X3 if geometry == "3d" else XA
+
+    def P(F, q, N):
+        Pc = mcol.collagen_first_piola(F, rho0_c=q["rho0_c"], rho0_c_ini=q["rho0_c_ini"],
+                                       axes=N)
+        return Pc + mflu.fluid_first_piola(F, rho0_f=q["rho0_f"], rho0_f_sat=q["rho0_f_sat"],
+                                           kappa_f=sp.Float(kappa_f), cavitation=False)
+    return manufactured_mechanics(exact_displacement(geometry), X, geometry=geometry,
+                                  first_piola=P,
+                                  fields=_exact_fields(geometry, True, "aligned", 1,
+                                                       _mismatch(kappa_f)),
+                                  axes=_axes_sym(geometry))
+
+
+def run_paper_kappa_growing(quick: bool = True, *, cavitation: bool = True,
+                            levels=None, collagen=None) -> StudyResult:
+    """Axisymmetric F-bar Q1 at the paper's kappa_f on the growing, half-cavitated MMS.
+
+    At kappa_f -> infinity the upper bound becomes a unilateral constraint (J^* >= 1 with
+    the pressure its multiplier, zero where cavitated), and this MMS a degenerate one: the
+    exact J^* - 1 = O(1/kappa_f) on both halves (``_mismatch``), so the discrete contact set
+    is decided by J_h's own O(h^2) error. What theory guarantees there is the variational
+    inequality's H1 estimate (Falk, Math. Comp. 28 (1974) 963-971: |e|_H1 = O(h) for
+    conforming linear elements), asserted (1 +- 0.25, cap 10x the interpolant's H1 error:
+    quasi-optimality as in the other studies); the L2 error is then O(h) at least (Poincare:
+    ||e|| <= POINCARE_AXI |e|_H1), and O(h^2) at most (the interpolant's), asserted as the
+    range [1, 2] with the studies' 0.2 slack and capped by POINCARE_AXI times the H1 cap.
+    Observed: L2 ~1 (register R99); with the switch
+    removed (``cavitation=False``, the contrast) L2 is 2: the loss is the constraint's, not
+    F-bar's."""
+    from reference.parameters import TENDON
+
+    ns = levels or PAPER_KAPPA_GROWING_LEVELS[0 if quick else 1]
+    if PAPER_KAPPA_STAGES[-1] != TENDON.kappa_f:
+        raise RuntimeError("PAPER_KAPPA_STAGES must end at the paper's kappa_f")
+    lv = []
+    for n in ns:
+        err, solver, sol, wall = solve_by_kappa_continuation(
+            "axisymmetric", n, cavitation=cavitation, collagen=collagen)
+        lv.append(Level(h=1.0 / n, dt=None, dofs=solver.n_dofs, errors=err, wall_s=wall))
+    case = manufactured("axisymmetric", "upper", kappa_f=TENDON.kappa_f)
+    interp = interpolation_errors("axisymmetric", 1, max(ns), case)
+    h1_cap = CAP_FACTOR * interp["H1"]
+    name = "mech-axi-q1-paper-kappa-growing"
+    return StudyResult(
+        study=name, equation="linearmombalance", levels=lv,
+        expected_order={"L2": 1.5, "H1": 1.0}, tolerance={"L2": 0.7, "H1": ORDER_TOL},
+        finest_cap={"L2": POINCARE_AXI * h1_cap, "H1": h1_cap},
+        notes=f"axisymmetric F-bar Q1, upper bound {'with' if cavitation else 'WITHOUT'} the "
+              f"(cavitation) switch, growing MMS at the paper's kappa_f = "
+              f"{TENDON.kappa_f:g} Pa by continuation {list(PAPER_KAPPA_STAGES)}; asserted: "
+              f"H1 1 (Falk), L2 in [1, 2] (Poincare, interpolant)",
+        provenance=study_provenance(
+            parameters={"material": _material(TissueModel(WLCCollagen(), fluid="upper",
+                                                          kappa_f=TENDON.kappa_f,
+                                                          cavitation=cavitation)),
+                        "kappa_f": TENDON.kappa_f, "mismatch": str(_mismatch(TENDON.kappa_f)),
+                        "fields": _fields_record(case), "case": getattr(case, "record", {}),
+                        "units": "SI: u m, stresses Pa, concentrations kg/m^3"},
+            discretisation=_discretisation("axisymmetric", 1, "fbar", ns),
+            solver={**SOLVER_SETTINGS, "continuation_in_kappa_f": list(PAPER_KAPPA_STAGES)}),
+        units=study_units("axisymmetric", {"": "m"}, lv[0].errors))
+
+
+register_study("mech-axi-q1-paper-kappa-growing", "linearmombalance",
+               "MMS orders at the paper's kappa_f = 1e9 Pa on the growing, half-cavitated "
+               "case (axisymmetric Q1 F-bar, continuation in kappa_f)")(run_paper_kappa_growing)
 
 
 def main() -> None:   # pragma: no cover - CLI convenience

@@ -27,7 +27,17 @@ Families (equations by paper label; the sympy objects reused, never re-derived):
 - solute ``(morestdform)`` / ``(stabilizedmassbal)``: ``verification.solute_studies``
   cases compiled by ``mms.solute.manufacture``;
 - fluid ``(massbalcurr)`` / ``(massbalance1)``: ``verification.fluid_studies`` cases built
-  by ``mms.fluid_transport.fluid_manufactured`` (through the study's own ``build``);
+  by ``mms.fluid_transport.fluid_manufactured`` (through the study's own ``build``); the
+  ``fluid-*-cavitating`` studies' piecewise field from ``cavitating_manufactured``, whose
+  two branches (each manufactured on its own smooth field) are joined here as sympy
+  ``Piecewise((compressed, s >= 0), (cavitated, True))`` on the exact level set s
+  (``cavitation_level_set``, exported as ``level_set``; no numerical root): numpy prints
+  it with ``select``, C with ternaries;
+- collagen ``(massbalance1)`` without transport, the ``collagen-time-*`` studies: the ODE
+  d rho0^c/dt = Pi^c(t) of ``verification.fluid_studies.collagen_time_case`` (the study's
+  sympy driver, Pi^c and its integral), no coordinates (functions of t only), the time
+  interval [0, t_end] as the domain, the initial value as the "boundary", one vector
+  component per point of the study's batch of three;
 - mechanics ``(linearmombalance)``: ``verification.mechanics_studies`` (u, fields, axes,
   law); P is the study's sympy law evaluated on its F(X), fields and axes, and the body
   force b0 = -DIV P its exact X-derivative (:func:`_body_force`: 3D b0_i = -dP_iJ/dX_J;
@@ -39,13 +49,18 @@ Families (equations by paper label; the sympy objects reused, never re-derived):
   lines; substituted back into one tree it would be 0.1-17 MB of text, the 3D lower
   bound's the largest). The tests hold it to 1e-12 against the study's body force;
 - coupled ``(linearmombalance)`` + ``(massbalance1)``: ``mms.coupled.manufactured_coupled``
-  (``verification.coupled_studies.case_for``), and the solute and collagen of
-  ``mms.coupled_species``.
+  (``verification.coupled_studies.case_for``; the upper bound's interface source f_Gamma =
+  [[M^f . n]] from its sympy ``jump``), and the solute and collagen of
+  ``mms.coupled_species`` (the five-field studies ``coupled-axi-q1-upper-species`` and
+  ``coupled-axi-q1-upper-strain-energy``): ``species_forcing`` with the reaction the case
+  carries (``spc.reaction``: Michaelis-Menten ``(enzymekineticseq)``, or the strain-energy
+  source ``(strainsrc)``, whose psi_F is exported too), its constants with their units,
+  Pi^s, Pi^c, and the solute's interface source advective_factor x f_Gamma on z = 1/2
+  (what ``verification.coupled_studies.interface_supply`` integrates).
 
 A quantity a study holds only as a compiled or numerical function is not exported: it is
-listed under ``gaps`` with the reason (today the interface term of the solute of
-``coupled-axi-q1-upper-species``). :data:`NOT_EXPORTABLE` names the studies with no sympy
-form at all.
+listed under ``gaps`` with the reason (none today). :data:`NOT_EXPORTABLE` names the
+studies with no sympy form at all (none today).
 
 Registry: :func:`exporters` maps a study name to a function returning a
 :class:`ManufacturedProblem` (``{name: Quantity}`` with sympy expressions, symbols, units,
@@ -56,6 +71,7 @@ parameters); :func:`to_json`, :func:`python_source`, :func:`c_sources` print it 
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 import os
 from collections.abc import Callable
@@ -120,7 +136,7 @@ class Quantity:
 
 @dataclass(frozen=True)
 class Parameter:
-    value: float | str
+    value: float | str | tuple
     unit: str
     description: str
 
@@ -129,8 +145,10 @@ class Parameter:
 class ManufacturedProblem:
     """A study's manufactured problem: quantities of ``coordinates`` and ``time``.
 
-    ``bounds``: the domain, (low, high) per coordinate (m). ``boundary``: sentences naming
-    the exported quantity that is the data of each part of the boundary. ``gaps``:
+    ``bounds``: the domain, (low, high) per coordinate (m); no coordinates (an ODE in
+    time, ``coordinates == ()``): ``time_interval`` (low, high) (s) is the domain (None:
+    not stated). ``boundary``: sentences naming the exported quantity that is the data of
+    each part of the boundary (of an ODE: its initial value). ``gaps``:
     quantity -> why it is not exported. ``study_functions()``: the study's own numerical
     functions ``f(X, t)`` (X of shape (dim, n); result shape + (n,)) by quantity name,
     built on demand (the tests hold the exports against them)."""
@@ -149,6 +167,7 @@ class ManufacturedProblem:
     gaps: dict[str, str] = field(default_factory=dict)
     notes: str = ""
     study_functions: Callable[[], dict] | None = None
+    time_interval: tuple | None = None
 
     def __post_init__(self) -> None:
         known = set(self.coordinates) | {self.time}
@@ -336,13 +355,50 @@ _FLUID_BOUNDARY = {
 }
 
 
+def _join(compressed, cavitated, condition):
+    """Piecewise((compressed, condition), (cavitated, True)), per component of a Matrix;
+    an expression both branches share (F, J, a) stays as it is."""
+    if isinstance(compressed, sp.MatrixBase):
+        return sp.Matrix(compressed.shape[0], compressed.shape[1],
+                         [_join(a, c, condition) for a, c in zip(compressed, cavitated)])
+    a, c = sp.sympify(compressed), sp.sympify(cavitated)
+    return a if a == c else sp.Piecewise((a, condition), (c, True))
+
+
+def _cavitating_exprs(case, ms) -> tuple[dict, object]:
+    """The joined expressions of a ``fluid-*-cavitating`` case and its level set s: each
+    quantity Piecewise((compressed branch, s >= 0), (cavitated branch, True)), the two
+    branches ``verification.fluid_studies.cavitating_manufactured`` built (``exprs``) and
+    the condition of the case's own field (``case.u``)."""
+    from verification import fluid_studies as fs
+
+    (ua, on), (uc, _) = case.u.args
+    ea, ec = ms.exprs["compressed"], ms.exprs["cavitated"]
+    s = fs.cavitation_level_set(case.geometry, case.coords)
+    if (sp.sympify(ea["u"]) != ua or sp.sympify(ec["u"]) != uc
+            or case.u != sp.Piecewise((ua, s >= 0), (uc, True))):
+        raise RuntimeError(f"{case.name}: the branches are not those of the case's field")
+    e = {k: _join(ea[k], ec[k], on) for k in ea}
+    e["u"] = case.u                               # the study's own Piecewise field
+    return e, s
+
+
 def _fluid(study: str, case_factory, configuration: str) -> ManufacturedProblem:
-    """A fluid case of ``verification.fluid_studies``, built by the study's ``build``."""
+    """A fluid case of ``verification.fluid_studies``, built by the study's ``build``; a
+    cavitating case (a Piecewise field) from ``cavitating_manufactured``, its branches
+    joined as sympy Piecewise on the level set s (:func:`_cavitating_exprs`)."""
+    from reference.transport.fluid import first_order_sink, fluid_stress_law
     from verification import fluid_studies as fs
 
     case = case_factory()
-    ms = fs.build(case, 2, 1, configuration=configuration)[0]
-    e, X, geo = ms.exprs, case.coords, case.geometry
+    cavitating = isinstance(case.u, sp.Piecewise)
+    if cavitating:
+        ms = fs.cavitating_manufactured(case)
+        e, level = _cavitating_exprs(case, ms)
+    else:
+        ms = fs.build(case, 2, 1, configuration=configuration)[0]
+        e = ms.exprs
+    X, geo = case.coords, case.geometry
     current = configuration == "current"
     unknown = "rho^f (current)" if current else "rho0^f = J rho^f (reference)"
     a_unit = "m" if geo == "axisymmetric" else "1"
@@ -371,26 +427,63 @@ def _fluid(study: str, case_factory, configuration: str) -> ManufacturedProblem:
                                       "initial fluid concentration"),
               "k_f": Parameter(fs.MMS_PARAMS["k_f"], "1/s", "first-order sink rate"),
               "reading": Parameter("energy", "-", "h = kappa_f (J^* - 1), J^* <= 1")}
+    notes = ("current (massbalcurr): f = d rho/dt + div_a(k grad h(rho)) + rho div v - "
+             "Pi^f(J rho)/J; reference (massbalance1): f = d rho0/dt + DIV_a(K GRAD "
+             "h(rho0/J)) - Pi^f(rho0), K = J F^-1 k F^-T; the solver solves du/dt = "
+             "source - div_a(flux) - u div v + f. MMS values of order 1 (any consistent "
+             "units)")
+    if cavitating:
+        quantities["level_set"] = _q(level, "1", "s: the compressed branch where s >= 0 "
+                                                 "(rho^f >= rho0_f_ini), the cavitated where "
+                                                 "s < 0; the switch s = 0")
+        jump = sp.simplify(case.u.args[0][0] - case.u.args[1][0])
+        params["cavitation_surface"] = Parameter(
+            float(fs.CAVITATION_SURFACE), "m" if geo == "1d" else "(MMS units)",
+            "the switch s = 0 at " + ("x = 43/100" if geo == "1d" else
+                                      "(r^2 + z)/2 = 43/100") + " (exact, a rational)")
+        params["cavitation_jump"] = Parameter(float(jump), "kg/m^3",
+                                              "rho^f drops by this across s = 0 onto the "
+                                              "cavitated side (CAVITATION_JUMP)")
+        notes += ("; a piecewise field across the cavitation switch: rho^f - rho0_f_ini = "
+                  f"2 s^3 where s >= 0, 2 s^3 - {jump} where s < 0, s = level_set = "
+                  f"{level}. Every quantity is Piecewise((compressed branch, s >= 0), "
+                  "(cavitated branch, True)), the two branches manufactured separately "
+                  "(verification.fluid_studies.cavitating_manufactured, each with the "
+                  "cavitation switch of h in its law, nested Piecewise) and joined on the "
+                  "explicit level set: the switch location is exact (no root found "
+                  "numerically). h and the flux are continuous and 0 on s = 0 (only rho^f "
+                  "jumps), so the weak form has no interface term: the branch-wise forcing "
+                  "is the whole data; grad_u is the branch-wise gradient (the jump's "
+                  "Dirac part is not in it). The study discretises with stress nodal, "
+                  "reaction lumped")
     eq, desc = _description(study)
 
     def study_functions():
+        p = fs.MMS_PARAMS
+        law = fluid_stress_law(rho0_f_ini=p["rho0_f_ini"], kappa_f=p["kappa_f"])
+        if current:
+            src = first_order_sink(J=ms.J, rho0_f_ini=p["rho0_f_ini"], k_f=p["k_f"])
+            rho = ms.u
+        else:
+            src = first_order_sink(J=None, rho0_f_ini=p["rho0_f_ini"], k_f=p["k_f"],
+                                   configuration="reference")
+            rho = lambda x, tt: ms.u(x, tt) / ms.J(x)
         out = {"u": ms.u, "grad_u": ms.grad_u, "forcing": ms.forcing, "flux": ms.flux,
                "F": lambda x, tt: np.moveaxis(ms.F(x), (-2, -1), (0, 1)),
-               "J": lambda x, tt: ms.J(x)}
+               "J": lambda x, tt: ms.J(x), "rho": rho,
+               "h": lambda x, tt: law.h(rho(x, tt)),          # the solver's law
+               "source": lambda x, tt: src(ms.u(x, tt), x, tt)[0]}
         if current:
             out["div_v"] = ms.div_v
+        if cavitating:                               # the study's numerical switch
+            out["level_set"] = lambda x, tt: fs._switch_distance(geo, x)
         return out
 
     return ManufacturedProblem(
         study=study, family="fluid", equation=eq, description=desc, geometry=geo,
         coordinates=tuple(X), time=fs.t_sym, bounds=_SOLUTE_BOX[geo],
         quantities=quantities, parameters=params, boundary=_FLUID_BOUNDARY[geo],
-        notes=("current (massbalcurr): f = d rho/dt + div_a(k grad h(rho)) + rho div v - "
-               "Pi^f(J rho)/J; reference (massbalance1): f = d rho0/dt + DIV_a(K GRAD "
-               "h(rho0/J)) - Pi^f(rho0), K = J F^-1 k F^-T; the solver solves du/dt = "
-               "source - div_a(flux) - u div v + f. MMS values of order 1 (any consistent "
-               "units)"),
-        study_functions=study_functions)
+        notes=notes, study_functions=study_functions)
 
 
 def _fluid_exporters() -> dict:
@@ -406,7 +499,108 @@ def _fluid_exporters() -> dict:
                     ("fluid-1d-time-cn", "1d"), ("fluid-axi-time-bdf2", "axi"),
                     ("fluid-3d-time-bdf2", "3d")):
         table[name] = (functools.partial(steady[g], steady=False), "current")
+    for name, g in (("fluid-1d-p1-cavitating", "1d"), ("fluid-1d-p2-cavitating", "1d"),
+                    ("fluid-axi-p1-cavitating", "axisymmetric")):
+        table[name] = (functools.partial(fs.case_cavitating, g), "current")
     return {n: ("fluid", functools.partial(_fluid, n, f, c)) for n, (f, c) in table.items()}
+
+
+# --------------------------------------------------------------------------- collagen
+
+
+def _collagen(study: str, scheme: str, law: str = "first_order") -> ManufacturedProblem:
+    """A collagen time study: the ODE d rho0^c/dt = Pi^c(t) of
+    ``verification.fluid_studies.collagen_time_case`` (the study's sympy driver, Pi^c and
+    its integral), on the study's batch of three points (vectors, one component each)."""
+    from reference.parameters import SWELLING, TENDON
+    from verification import fluid_studies as fs
+
+    case = fs.collagen_time_case(law)
+    t, c0 = case.t, case.rho0_c_ini
+    amps = [sp.Integer(1) if a == 1 else sp.Float(float(a)) for a in case.amplitudes]
+    gain = case.gain
+    first = law == "first_order"
+    if first:
+        ini = SWELLING.rho0_f_ini
+        drivers = [case.driver if a == 1 else ini + a * (case.driver - ini) for a in amps]
+        drv_what = ("rho0^f(t), the fluid concentration driving Pi^c: rho0_f_ini + a_k 10 "
+                    "(1 - exp(-t/5)) kg/m^3 at batch point k")
+        law_what = "Pi^c = k_f (rho0^f - rho0_f_ini) (first_order_fluid_sink, section swelling)"
+    else:
+        drivers = [case.driver] * len(amps)
+        drv_what = "rho^s(t), the solute concentration driving Pi^c: 0.05 + 0.95 exp(-t/4)"
+        law_what = ("Pi^c = J pi^c, pi^c = k_max rho_cell rho^s / (rho^s_m + rho^s) "
+                    "(enzymekineticseq)")
+    quantities = {
+        "rho0_c": _q([c0 + a * gain for a in amps], "kg/m^3",
+                     "exact collagen concentration rho0^c(t) = rho0_c_ini + a_k int_0^t Pi^c "
+                     "(per reference volume), one component per batch point; its value at "
+                     "t = 0 is the initial value"),
+        "source": _q([a * case.Pi for a in amps], "kg/m^3/s",
+                     f"Pi^c(t), the right-hand side of d rho0^c/dt = Pi^c: {law_what} at the "
+                     "driver, a_k Pi^c(amplitude 1) (Pi^c linear in the driver's deviation)"),
+        case.driver_name: _q(drivers, "kg/m^3", drv_what),
+    }
+    dts = fs.COLLAGEN_TIME_DTS
+    t_end = float(inspect.signature(fs.collagen_time_study).parameters["t_end"].default)
+    params = {"rho0_c_ini": Parameter(c0, "kg/m^3", "initial collagen concentration "
+                                                    "(reference.parameters.SWELLING)"),
+              "amplitudes": Parameter(tuple(float(a) for a in case.amplitudes), "1",
+                                      "a_k of the three batch points"),
+              "t_end": Parameter(t_end, "s", "the end time; the error is taken there "
+                                            "(collagen_time_study's default)"),
+              "scheme": Parameter(scheme, "-", "the study's time scheme (reference."
+                                               "transport.collagen.integrate_collagen)"),
+              "dt": Parameter(dts["full"], "s", f"the steps (quick: {dts['quick']})")}
+    if first:
+        params.update(
+            k_f=Parameter(SWELLING.k_f, "1/s", "first-order rate (reference.parameters."
+                                               "SWELLING, section swelling); 7/100 exactly "
+                                               "in the sympy Pi^c"),
+            rho0_f_ini=Parameter(ini, "kg/m^3", "initial fluid concentration (reference."
+                                                "parameters.SWELLING)"),
+            driver_rise=Parameter(10.0, "kg/m^3", "the driver's rise at amplitude 1 "
+                                                  "(collagen_time_case)"),
+            driver_time=Parameter(5.0, "s", "the driver's time constant (collagen_time_case)"))
+    else:
+        params.update(
+            J=Parameter(case.J, "1", "det F, fixed (collagen_time_case)"),
+            rho_cell=Parameter(TENDON.rho_cell, "kg/m^3", "fibroblast concentration "
+                                                          "(reference.parameters.TENDON)"),
+            k_max=Parameter(TENDON.k_max, "1/s", "Michaelis-Menten maximum rate (TENDON)"),
+            rho_s_m=Parameter(TENDON.rho_s_m, "kg/m^3", "half-saturation constant (TENDON)"))
+    eq, desc = _description(study)
+
+    def study_functions():
+        gain_at = functools.lru_cache(case.exact_gain)      # sympy, as the study's exact
+
+        def per_time(f):
+            def call(X, tt):
+                tt = np.broadcast_to(np.asarray(tt, float), np.shape(X)[1:])
+                return np.stack([np.asarray(f(float(v)), float) for v in tt], -1)
+            return call
+        return {"source": per_time(case.source),             # what the solver is given
+                case.driver_name: per_time(case.driver_values),
+                "rho0_c": per_time(lambda v: c0 + case.amplitudes * gain_at(v))}
+
+    return ManufacturedProblem(
+        study=study, family="collagen", equation=eq, description=desc, geometry="ode",
+        coordinates=(), time=t, bounds=(), quantities=quantities, parameters=params,
+        boundary=("initial value rho0_c(0) = rho0_c_ini at each batch point (the exported "
+                  "rho0_c at t = 0); no spatial operator: no boundary",),
+        notes=(f"the collagen balance (massbalance1) with no transport: d rho0^c/dt = "
+               f"Pi^c(t) with Pi^c independent of rho0^c, a prescribed driver, on three "
+               f"independent points (the batch, amplitudes {params['amplitudes'].value}); "
+               f"no forcing is added: rho0^c is the exact integral of Pi^c (sympy). The "
+               f"study marches it with {scheme} to t_end = {t_end:g} s and reports "
+               f"max_k |rho0^c_k(t_end) - exact_k| / (a_k |int_0^t_end Pi^c|)"),
+        study_functions=study_functions, time_interval=(0.0, t_end))
+
+
+def _collagen_exporters() -> dict:
+    return {f"collagen-time-{s}": ("collagen", functools.partial(_collagen,
+                                                                 f"collagen-time-{s}", s))
+            for s in ("be", "bdf2", "cn")}
 
 
 # --------------------------------------------------------------------------- mechanics
@@ -547,8 +741,11 @@ def _mechanics_quantities(u, X, geometry: str, fields: dict, axes, P) -> dict:
 
 
 def _mechanics(study: str, geometry: str, fluid: str, interface: str = "aligned",
-               locking: bool = False, finite: bool = False) -> ManufacturedProblem:
+               locking: bool = False, finite: bool = False,
+               kappa_f: float | None = None) -> ManufacturedProblem:
     from verification import mechanics_studies as mst
+
+    kappa = mst.KAPPA_F_MMS if kappa_f is None else kappa_f
 
     amplitude = mst.FINITE_AMPLITUDE if finite else 1
     X = mst.X3 if geometry == "3d" else mst.XA
@@ -558,14 +755,16 @@ def _mechanics(study: str, geometry: str, fluid: str, interface: str = "aligned"
         law = mst.symbolic_law("collagen")         # P^c only, as locking_case
     else:
         u = mst.exact_displacement(geometry, amplitude)
-        fields = mst._exact_fields(geometry, True, interface, amplitude)
-        law = mst.symbolic_law(fluid)
+        fields = mst._exact_fields(geometry, True, interface, amplitude,
+                                    mst._mismatch(kappa, interface))
+        law = mst.symbolic_law(fluid, kappa)
     axes = mst._axes_sym(geometry)
     P = _first_piola(u, X, geometry, law, fields, axes)
     params = _wlc_parameters()
     params["rho_ini"] = Parameter(mst.RHO_INI, "kg/m^3", "initial concentrations")
     if fluid == "upper" and not locking:
-        params["kappa_f"] = Parameter(mst.KAPPA_F_MMS, "Pa", "fluid bulk modulus (Pf)")
+        params["kappa_f"] = Parameter(kappa, "Pa", "fluid bulk modulus (Pf)" + (
+            "" if kappa_f is None else ", the paper's (Table parameters)"))
     boundary = ("Dirichlet u on the whole boundary",)
     notes = (f"DIV P + b0 = 0, P = WLC collagen with growth + the {fluid}-bound fluid "
              f"(verification.mechanics_studies.symbolic_law)")
@@ -579,10 +778,16 @@ def _mechanics(study: str, geometry: str, fluid: str, interface: str = "aligned"
         notes += "; the cavitation switch s = cos(pi Z) + 0.3 (R - 1) cuts elements"
     if amplitude != 1:
         notes += f"; finite strain: u = {amplitude} x the small-strain u"
+    if kappa_f is not None:
+        notes += (f"; kappa_f = {kappa:g} Pa, the fluid growth mismatch scaled by "
+                  f"{mst.KAPPA_F_MMS:g} / kappa_f (the study's solver reaches this kappa_f by "
+                  f"continuation from {mst.KAPPA_F_MMS:g} Pa; Newton from rest diverges)")
     eq, desc = _description(study)
 
     def study_functions():
         kw = {"amplitude": amplitude} if amplitude != 1 else {}
+        if kappa_f is not None:
+            kw["kappa_f"] = kappa_f
         m = case if locking else mst.manufactured(geometry, fluid, interface=interface, **kw)
         return {"u": lambda x, tt: m.displacement(x),
                 "grad_u": lambda x, tt: m.grad_displacement(x),
@@ -598,6 +803,8 @@ def _mechanics(study: str, geometry: str, fluid: str, interface: str = "aligned"
 
 
 def _mechanics_exporters() -> dict:
+    from verification.mechanics_studies import PAPER_KAPPA_STAGES
+
     out = {}
     for g, tag in (("3d", "3d"), ("axisymmetric", "axi")):
         for k in (1, 2):
@@ -610,6 +817,8 @@ def _mechanics_exporters() -> dict:
         out[f"mech-axi-q{k}-upper-finite"] = ("axisymmetric", "upper", {"finite": True})
     out["mech-locking"] = ("3d", "upper", {"locking": True})
     out["mech-3d-q1-paper-kappa"] = ("3d", "upper", {"locking": True})   # the same case
+    out["mech-axi-q1-paper-kappa-growing"] = ("axisymmetric", "upper",
+                                              {"kappa_f": PAPER_KAPPA_STAGES[-1]})
     return {n: ("mechanics", functools.partial(_mechanics, n, g, f, **kw))
             for n, (g, f, kw) in out.items()}
 
@@ -627,16 +836,20 @@ _COUPLED_OPTIONAL = {
 
 
 def _coupled(study: str, geometry: str, fluid: str, time_dependent: bool,
-             species: bool = False) -> ManufacturedProblem:
+             species: str | None = None) -> ManufacturedProblem:
+    """A coupled study of ``verification.coupled_studies`` (``case_for``); ``species``: the
+    name of the case factory of ``verification.coupled_species_studies`` (``species_case``,
+    ``strain_energy_case``) for the five-field studies, whose solute, collagen and reaction
+    are added (:func:`_species_quantities`)."""
     from mms.coupled import _level_set
     from mms.mechanics import FIELD_SYMBOLS
     from verification import coupled_studies as cst
     from verification import mechanics_studies as mst
 
     if species:
-        from verification.coupled_species_studies import species_case
+        from verification import coupled_species_studies as css
 
-        spc = species_case(geometry)
+        spc = getattr(css, species)(geometry)
         case = spc.base
     else:
         case = cst.case_for(geometry, fluid, time_dependent=time_dependent)
@@ -676,24 +889,35 @@ def _coupled(study: str, geometry: str, fluid: str, time_dependent: bool,
     params.update({k: Parameter(float(fl[k]), *units[k]) for k in units})
     boundary = ["Dirichlet u, rho0_f and p on the whole boundary"]
     if fluid == "upper":
-        boundary.append("interior: the interface source f_Gamma on z = 1/2 (s = 0)")
+        boundary.append("interior: the interface source f_Gamma (interface_source) on "
+                        "z = 1/2 (s = 0)")
     notes = ("reference configuration, DIV P + b0 = 0 and d rho0^f/dt = Pi^f - DIV M^f + f_f "
              "(mms.coupled)")
     if time_dependent:
         notes += "; u = (1 + t/2) u_0(X), q(t) = 1 + 0.3 sin(2t) in rho0^f"
     if species:
-        quantities.update(_species_quantities(spc, X, T, geometry))
-        units = {"D_s": "m^2/s", "rho_cell": "kg/m^3", "k_max": "1/s", "rho_s_m": "kg/m^3",
-                 "growth_rate": "1/s"}
-        params.update({k: Parameter(float(v), units[k], "solute / collagen "
-                                                        "(mms.coupled_species)")
-                       for k, v in spc.params.items()})
+        sq = _species_quantities(spc, X, T, geometry)
+        quantities.update(sq)
+        params.update(_species_parameters(spc))
         boundary[0] = "Dirichlet u, rho0_f, p and rho_s on the whole boundary (rho0_c: none)"
         if fluid == "upper":
-            gaps["solute_interface_source"] = ("advective_factor x f_Gamma on z = 1/2: "
-                                               "f_Gamma is a gap (interface_source)")
+            if "interface_source" in quantities:
+                quantities["solute_interface_source"] = _q(
+                    sq["advective_factor"].expr * quantities["interface_source"].expr,
+                    "kg/m^2/s", "the solute's interface source advective_factor x f_Gamma "
+                    "= (J rho^s / rho0^f) [[M^f . n]] on the interface s = 0 (z = 1/2): the "
+                    "jump of the advective solute flux, added as int_Gamma (it) w dA (dA "
+                    "times R axisymmetric) to the solute balance's right-hand side")
+                boundary.append("interior: the solute's interface source "
+                                "(solute_interface_source) on z = 1/2 (s = 0)")
+            else:
+                gaps["solute_interface_source"] = (
+                    "advective_factor x f_Gamma on z = 1/2: f_Gamma is a gap "
+                    "(interface_source)")
+        growth = float(spc.params["growth_rate"])
         notes += ("; solute d(J rho^s)/dt = Pi^s - DIV M^s + f_s, collagen d rho0^c/dt = "
-                  "-Pi^s + f_c, rho0^c = rho0^c(X) (1 + growth_rate t)")
+                  f"Pi^c + f_c, rho0^c = rho0^c(X) (1 + {growth:g} t); the reaction: "
+                  + _REACTION_NOTES[spc.reaction.name])
     eq, desc = _description(study)
 
     def study_functions():
@@ -702,11 +926,23 @@ def _coupled(study: str, geometry: str, fluid: str, time_dependent: bool,
                "rho0_f": case.rho0_f, "grad_rho0_f": case.grad_rho0_f, "p": case.pressure,
                "grad_p": case.grad_pressure, "M": case.flux, "level_set": case.level_set,
                "body_force": case.body_force}
+        if "fluid_forcing" in quantities:
+            out["fluid_forcing"] = case.fluid_forcing
+        if "interface_source" in quantities:
+            out["interface_source"] = case.interface_source
         if species:
             out.update(rho_s=spc.rho_s, grad_rho_s=spc.grad_rho_s, rho0_c=spc.rho0_c,
                        grad_rho0_c=spc.grad_rho0_c, solute_forcing=spc.solute_forcing,
                        collagen_forcing=spc.collagen_forcing,
                        advective_factor=spc.advective_factor)
+            if spc.collagen_source is not None:
+                out["collagen_source"] = spc.collagen_source
+                # Pi^s = -Pi^c for both reactions (mms.coupled_species)
+                out["solute_source"] = lambda x, tt: -spc.collagen_source(x, tt)
+            if "solute_interface_source" in quantities:
+                # what verification.coupled_studies.interface_supply integrates on z = 1/2
+                out["solute_interface_source"] = (
+                    lambda x, tt: case.interface_source(x, tt) * spc.advective_factor(x, tt))
         return out
 
     return ManufacturedProblem(
@@ -716,28 +952,86 @@ def _coupled(study: str, geometry: str, fluid: str, time_dependent: bool,
         study_functions=study_functions)
 
 
-def _species_quantities(spc, X, T, geometry: str) -> dict:
-    """The solute and collagen of ``mms.coupled_species``: ``species_forcing`` called with
-    the arguments ``manufactured_species`` passes it."""
-    from mms.coupled_species import exact_solute, species_forcing
+# the reactions of ``mms.coupled_species``, by ``reaction.name``: their constants (unit,
+# what) and a sentence for the notes
+_REACTION_CONSTANTS = {
+    "rho_cell": ("kg/m^3", "fibroblast concentration, Michaelis-Menten (enzymekineticseq)"),
+    "k_max": ("1/s", "maximum rate, Michaelis-Menten (enzymekineticseq)"),
+    "rho_s_m": ("kg/m^3", "half-saturation constant, Michaelis-Menten (enzymekineticseq)"),
+    "k_psi": ("kg s/m^5", "rate constant of the strain-energy source (strainsrc)"),
+    "psi_F_star": ("J/kg", "homeostatic mass-specific energy psi_F* (strainsrc)"),
+    "m": ("1", "exponent of the concentration weight (rho0^c/rho0^c_ini)^(-m) (strainsrc)"),
+}
+_REACTION_NOTES = {
+    "michaelis-menten": ("Michaelis-Menten (enzymekineticseq, reading R7), Pi^s = J pi^s, "
+                         "pi^s = -k_max rho_cell rho^s / (rho_s_m + rho^s), Pi^c = -Pi^s"),
+    "strain-energy": ("the strain-energy source (strainsrc, reading R8), the solute the "
+                      "donor: Pi^c = k_psi [(rho0^c/rho0^c_ini)^(-m) psi_F - psi_F*], "
+                      "Pi^s = -Pi^c, per reference volume (no J); psi_F = (W(F^e) - W(1)) / "
+                      "rho0^c_ini, F^e = F (rho0^c/rho0^c_ini)^(-1/3), W the WLC network "
+                      "energy with the stress-free log coefficient, on the unit-cell axes "
+                      "(exported as psi_F)"),
+}
 
-    e, prm = spc.base.exprs, spc.params
+
+def _species_parameters(spc) -> dict:
+    """D_s, growth_rate and the reaction's constants (``spc.reaction.params()``), with
+    units; the strain-energy source's donor."""
+    r = spc.reaction
+    out = {"D_s": Parameter(float(spc.params["D_s"]), "m^2/s",
+                            "solute diffusivity D (D-bar = J D C^-1 pulled back)"),
+           "growth_rate": Parameter(float(spc.params["growth_rate"]), "1/s",
+                                    "rho0^c = rho0^c(X) (1 + growth_rate t)")}
+    for k, v in r.params().items():
+        if float(v) != float(spc.params[k]):
+            raise RuntimeError(f"{k}: the reaction's {v} is not the case's {spc.params[k]}")
+        out[k] = Parameter(float(v), *_REACTION_CONSTANTS[k])
+    if hasattr(r, "donor"):
+        out["donor"] = Parameter(r.donor, "-", "the donor species, Pi^donor = -Pi^c")
+    return out
+
+
+def _species_quantities(spc, X, T, geometry: str) -> dict:
+    """The solute, collagen and reaction of ``mms.coupled_species``: ``species_forcing``
+    called as ``manufactured_species`` calls it with the case's reaction
+    (``spc.reaction``: Michaelis-Menten or the strain-energy source, rho0^c_ini and the
+    unit-cell axes for the latter's psi_F); the strain-energy source's psi_F too."""
+    from mms.coupled_species import StrainEnergyMMS, exact_solute, species_forcing
+    from mms.mechanics import deformation_gradient
+    from verification.mechanics_studies import _axes_sym
+
+    e, prm, r = spc.base.exprs, spc.params, spc.reaction
+    if r is None or r.name not in _REACTION_NOTES:
+        raise TypeError(f"unknown reaction {r!r} of the species case")
+    rho0_c_ini, axes = spc.base.fields["rho0_c_ini"], _axes_sym(geometry)
     rs = exact_solute(X, T, geometry)
     out = species_forcing(geometry=geometry, X=X, T=T, u=e["u"], rho0_f=e["rho0_f"],
                           M_f=e["M"], div_M_f=e["div_M"], rho_s=rs, rho0_c=e["rho0_c"],
-                          D_s=sp.Float(prm["D_s"]), rho_cell=sp.Float(prm["rho_cell"]),
-                          k_max=sp.Float(prm["k_max"]), rho_s_m=sp.Float(prm["rho_s_m"]))
-    return {"rho_s": _q(rs, "kg/m^3", "exact solute concentration rho^s (current; "
-                                      "Dirichlet data)"),
-            "grad_rho_s": _q(_grad(rs, X), "kg/m^4", "GRAD rho^s"),
-            "grad_rho0_c": _q(_grad(e["rho0_c"], X), "kg/m^4", "GRAD rho0^c"),
-            "solute_flux": _q(out["flux_s"], "kg/m^2/s",
-                              "M^s = -J D C^-1 GRAD rho^s + (J rho^s/rho0^f) M^f"),
-            "solute_source": _q(out["Pi_s"], "kg/m^3/s", "Pi^s = J pi^s (enzymekineticseq)"),
-            "solute_forcing": _q(out["f_s"], "kg/m^3/s", "f_s, the solute balance's forcing"),
-            "collagen_forcing": _q(out["f_c"], "kg/m^3/s", "f_c, the collagen balance's "
-                                                           "forcing"),
-            "advective_factor": _q(out["advective_factor"], "1", "J rho^s / rho0^f")}
+                          D_s=sp.Float(prm["D_s"]), reaction=r, rho0_c_ini=rho0_c_ini,
+                          axes=axes)
+    strain = isinstance(r, StrainEnergyMMS)
+    what_s = ("Pi^s = -Pi^c, the donor's (strainsrc), per reference volume" if strain else
+              "Pi^s = J pi^s (enzymekineticseq)")
+    what_c = ("Pi^c = k_psi [(rho0^c/rho0^c_ini)^(-m) psi_F - psi_F*] (strainsrc), per "
+              "reference volume" if strain else "Pi^c = -Pi^s (enzymekineticseq)")
+    q = {"rho_s": _q(rs, "kg/m^3", "exact solute concentration rho^s (current; "
+                                   "Dirichlet data)"),
+         "grad_rho_s": _q(_grad(rs, X), "kg/m^4", "GRAD rho^s"),
+         "grad_rho0_c": _q(_grad(e["rho0_c"], X), "kg/m^4", "GRAD rho0^c"),
+         "solute_flux": _q(out["flux_s"], "kg/m^2/s",
+                           "M^s = -J D C^-1 GRAD rho^s + (J rho^s/rho0^f) M^f"),
+         "solute_source": _q(out["Pi_s"], "kg/m^3/s", what_s),
+         "collagen_source": _q(out["Pi_c"], "kg/m^3/s", what_c),
+         "solute_forcing": _q(out["f_s"], "kg/m^3/s", "f_s, the solute balance's forcing"),
+         "collagen_forcing": _q(out["f_c"], "kg/m^3/s", "f_c, the collagen balance's "
+                                                        "forcing"),
+         "advective_factor": _q(out["advective_factor"], "1", "J rho^s / rho0^f")}
+    if strain:
+        F = deformation_gradient(e["u"], X, geometry)
+        q["psi_F"] = _q(r.psi_F(F=F, rho0_c=e["rho0_c"], rho0_c_ini=rho0_c_ini, axes=axes),
+                        "J/kg", "psi_F, the collagen's mass-specific strain energy "
+                                "(W(F^e) - W(1)) / rho0^c_ini in Pi^c (strainsrc)")
+    return q
 
 
 def _coupled_exporters() -> dict:
@@ -749,34 +1043,28 @@ def _coupled_exporters() -> dict:
              "coupled-axi-q1-upper-be": ("axisymmetric", "upper", True),
              "coupled-axi-q1-upper-bdf2": ("axisymmetric", "upper", True)}
     out = {n: ("coupled", functools.partial(_coupled, n, *spec)) for n, spec in table.items()}
-    out["coupled-axi-q1-upper-species"] = (
-        "coupled", functools.partial(_coupled, "coupled-axi-q1-upper-species", "axisymmetric",
-                                     "upper", True, species=True))
+    for name, factory in (("coupled-axi-q1-upper-species", "species_case"),
+                          ("coupled-axi-q1-upper-strain-energy", "strain_energy_case")):
+        out[name] = ("coupled", functools.partial(_coupled, name, "axisymmetric", "upper",
+                                                  True, species=factory))
     return out
 
 
 # --------------------------------------------------------------------------- registry
 
 
-NOT_EXPORTABLE = {
-    f"collagen-time-{s}": ("the driver rho0^f(t), the source Pi^c(t) and the exact rho0^c "
-                           "are local variables of verification.fluid_studies."
-                           "collagen_time_study (no module-level sympy object to import)")
-    for s in ("be", "bdf2", "cn")}
-NOT_EXPORTABLE.update({
-    f"fluid-{g}-cavitating": ("a piecewise field (rho^f drops by 0.05 across the cavitation "
-                              "switch): its two branches are manufactured separately and "
-                              "joined numerically (verification.fluid_studies."
-                              "cavitating_manufactured); no single sympy expression")
-    for g in ("1d-p1", "1d-p2", "axi-p1")})
+NOT_EXPORTABLE: dict[str, str] = {}
+"""Studies with no exportable sympy form, with the reason (none today: the collagen time
+studies and the cavitating fluid studies are exported since their sympy objects are
+module-level, ``collagen_time_case`` and ``cavitating_manufactured``'s branches)."""
 
 
 @functools.cache
 def exporters() -> dict[str, tuple[str, Callable[[], ManufacturedProblem]]]:
     """study name -> (family, function building its :class:`ManufacturedProblem`)."""
     out = {}
-    for part in (_solute_exporters, _fluid_exporters, _mechanics_exporters,
-                 _coupled_exporters):
+    for part in (_solute_exporters, _fluid_exporters, _collagen_exporters,
+                 _mechanics_exporters, _coupled_exporters):
         out.update(part())
     return out
 
@@ -841,6 +1129,7 @@ def to_json(problem: ManufacturedProblem) -> dict:
         "symbols": {"coordinates": [symbol(s, "m", "coordinate") for s in problem.coordinates],
                     "time": symbol(problem.time, "s", "time")},
         "domain": {str(s): list(b) for s, b in zip(problem.coordinates, problem.bounds)},
+        "time_interval": None if problem.time_interval is None else list(problem.time_interval),
         "boundary": list(problem.boundary),
         "parameters": {k: vars(p) for k, p in problem.parameters.items()},
         "quantities": {k: quantity(q) for k, q in problem.quantities.items()},
@@ -856,10 +1145,16 @@ def to_json(problem: ManufacturedProblem) -> dict:
 def _header_lines(problem: ManufacturedProblem) -> list[str]:
     domain = " x ".join(f"{s} in [{a:g}, {b:g}]"
                         for s, (a, b) in zip(problem.coordinates, problem.bounds))
+    when = ("" if problem.time_interval is None else
+            "{} in [{:g}, {:g}] s".format(problem.time, *problem.time_interval))
+    if problem.coordinates:
+        where = (f"Coordinates {', '.join(map(str, problem.coordinates))} (m), time "
+                 f"{problem.time} (s); domain {domain}" + (f", {when}" if when else "") + ".")
+    else:
+        where = (f"No coordinates: an ODE in the time {problem.time} (s)"
+                 + (f", {when}" if when else "") + ".")
     lines = [(f"Manufactured problem of the study {problem.study} ({problem.family}, "
-              f"{problem.equation}): {problem.description}."),
-             (f"Coordinates {', '.join(map(str, problem.coordinates))} (m), time "
-              f"{problem.time} (s); domain {domain}."),
+              f"{problem.equation}): {problem.description}."), where,
              f"Notes: {problem.notes}.", "Boundary:"]
     lines += [f"  {b}" for b in problem.boundary]
     lines.append("Parameters (fixed in the expressions):")

@@ -10,9 +10,10 @@ tau changes regime under refinement and a study that crosses over measures neith
 (Galerkin rates, L2 k+1, H1 k, SUPG norm k); "advective" keeps Pe_h > 1 on every grid
 (SUPG norm k + 1/2; L2 between the SUPG bound k + 1/2 and the best-approximation order
 k + 1, asserted as 0.75 + k +- 0.25 + slack); "transitional" spans Pe_h ~ 0.3 ... 3 over
-its levels (:func:`transitional_case`), where tau changes regime and the SUPG diffusive
-(Hessian) term is of the same size as the advective one: only the envelope of the two
-limits can be asserted (:data:`TRANSITIONAL_NOTES`).
+its levels (3D P2: 0.7 ... 7, Pe_h ~ 1 on its finest level; :data:`TRANSITIONAL_D`),
+where tau changes regime and the SUPG diffusive (Hessian) term is of the same size as the
+advective one: only the envelope of the two limits can be asserted
+(:data:`TRANSITIONAL_NOTES`).
 
 Each ``run(quick)`` returns a :class:`verification.convergence.StudyResult` with its
 units (SI: x in m, t in s, rho^s in kg/m^3, D in m^2/s, m^f in kg/m^2/s) and its record
@@ -101,9 +102,19 @@ def steady_case(geometry: str, regime: str) -> Case:
 
 
 # D of the transitional studies, per (geometry, order): the coarsest level has Pe_h ~ 3, the
-# finest ~ 0.2-0.4 (element diameter h, |a| = |m^f / rho^f| over the quadrature points)
+# finest ~ 0.2-0.4 (element diameter h, |a| = |m^f / rho^f| over the quadrature points).
+# 3D P2 instead puts Pe_h = 1 inside its finest level's range (n = 12: 0.68..1.15; n = 2:
+# 6.7): D ~ max|a| h_12 / 2 = 0.056 (max|a| = 0.77, h_12 = sqrt(3)/12), taken 0.05. Why: its
+# Q2 tau is near its diffusive limit tau_S3 ~ h^2/D on every level (element-matrix
+# |c|/|k| <= 0.45), so a SUPG residual without div[D grad rho_h] is inconsistent by
+# tau (a.grad w) D lap rho = O(h^2 |a| lap rho), and the wrong solution carries an extra L2
+# error ~ |a| h^2 / D (L2 order 2 < k + 1/2) beside the correct C h^3, whose constant does
+# not depend on D: the O(h^2) part's share grows as 1/(D h), so D is lowered until the
+# finest affordable quick level reaches Pe_h ~ 1 (with D = 0.13 and n <= 8 the quick study
+# could not see it: L2 2.60 with the term dropped, 2.37 to n = 12). The SUPG estimates the
+# notes cite hold uniformly in Pe, so the envelope asserted is the same.
 TRANSITIONAL_D = {("1d", 1): 0.015, ("1d", 2): 0.03, ("axisymmetric", 1): 0.035,
-                  ("axisymmetric", 2): 0.07, ("3d", 1): 0.12, ("3d", 2): 0.13}
+                  ("axisymmetric", 2): 0.07, ("3d", 1): 0.12, ("3d", 2): 0.05}
 
 
 def transitional_case(geometry: str, order: int) -> Case:
@@ -687,17 +698,22 @@ _SPATIAL = {
                                    (2, 3, 4, 6, 8, 11, 16)),
     "solute-3d-p1-transitional": ("3d", 1, "transitional", (2, 4, 8, 16),
                                   (2, 3, 4, 6, 8, 11, 16)),
-    "solute-3d-p2-transitional": ("3d", 2, "transitional", (2, 4, 8), (2, 3, 4, 6, 8, 12)),
+    # 3D P2: n = 12 in the quick form too (the fit is over 4, 8, 12), the level on which
+    # Pe_h ~ 1 and the dropped SUPG Hessian term is seen (TRANSITIONAL_D); ~11 s
+    "solute-3d-p2-transitional": ("3d", 2, "transitional", (2, 4, 8, 12),
+                                  (2, 3, 4, 6, 8, 12)),
 }
 # the Pe_h range each transitional study spans over its quick levels and over its full
-# levels (the same except for 3D P2, whose full form adds n = 12), as printed in its notes
+# levels (the same), as printed in its notes
 TRANSITIONAL_PE = {"solute-1d-p1-transitional": ((0.28, 3.1), (0.28, 3.1)),
                    "solute-1d-p2-transitional": ((0.28, 3.1), (0.28, 3.1)),
                    "solute-axi-p1-transitional": ((0.26, 3.0), (0.26, 3.0)),
                    "solute-axi-p2-transitional": ((0.26, 3.0), (0.26, 3.0)),
                    "solute-3d-p1-transitional": ((0.21, 2.7), (0.21, 2.7)),
-                   "solute-3d-p2-transitional": ((0.39, 2.6), (0.26, 2.6))}
-# quick forms too slow for the default test suite (> 5 s each): run behind `slow`
+                   "solute-3d-p2-transitional": ((0.68, 6.7), (0.68, 6.7))}
+# quick forms too slow for the default test suite (> 5 s each): run behind `slow`. Not
+# solute-3d-p2-transitional (~11 s): its n = 12 level is what lets the default suite see a
+# dropped SUPG Hessian term in 3D (test_supg_regimes.py), within a 30 s budget per study
 SLOW_QUICK = ("solute-3d-p2-advective",)
 
 

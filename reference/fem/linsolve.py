@@ -35,6 +35,13 @@ machine is noisy, +-20 %):
     COLAMD is the right ordering here: ``MMD_AT_PLUS_A`` on the un-eliminated tangent (its
     Dirichlet rows make the pattern nonsymmetric) took 113 s with 5.5x the fill, and on the
     eliminated one 2.3-3.2 s (less fill, slower factorization).
+``"banded"``
+    LAPACK's band LU with partial pivoting (``gbsv``) after a reverse Cuthill-McKee
+    ordering, rows and columns equilibrated (:class:`BandedSolver`). Direct,
+    deterministic, always installed; for 2D and axisymmetric meshes, whose band after RCM
+    is a few node rows (the swelling scene: about 0.7x SuperLU's time per solve). It
+    refuses bands whose storage exceeds ``max_bytes`` (3D meshes) with an error that names
+    the bandwidth.
 ``"pardiso"``
     Intel MKL PARDISO through ``pypardiso`` (optional extra ``growthref[pardiso]``, pulls
     MKL, ~200 MB). Direct, exact to round-off (the relative residual is checked), with a
@@ -84,7 +91,7 @@ import scipy.sparse.linalg as spla
 
 LinearSolver = Callable[[sp.spmatrix, np.ndarray], np.ndarray]
 
-LINEAR_SOLVERS = ("superlu", "pardiso", "amg")
+LINEAR_SOLVERS = ("superlu", "banded", "pardiso", "amg")
 DEFAULT_LINEAR_SOLVER = "superlu"   # direct, deterministic, always installed
 SYMMETRY_RTOL = 1e-12               # |K - K^T| <= this * max|K| counts as symmetric
 
@@ -266,6 +273,114 @@ def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True,
 superlu_solve = make_superlu()
 
 
+# -------------------------------------------------------------------- banded LU
+
+DIRECT_RTOL = 1e-8   # a direct solve worse than this is an error (never in practice)
+BANDED_MAX_BYTES = 2 ** 28    # 256 MiB of LAPACK band storage: wider bands are an error
+
+
+class BandedSolver:
+    """K x = r by LAPACK's banded LU with partial pivoting (``gbsv`` through
+    :func:`scipy.linalg.solve_banded`) after a reverse Cuthill-McKee ordering of the
+    eliminated system (:func:`scipy.sparse.csgraph.reverse_cuthill_mckee` on the pattern of
+    |A| + |A^T|).
+
+    Direct, deterministic, no optional dependency. On the 2D and axisymmetric meshes of the
+    scenes the bandwidth after RCM is a few node rows, and the dense BLAS kernels of the band
+    factorisation beat SuperLU's sparse ones by 3-4x (the swelling scene's 1625 unknowns:
+    11 ms against 36-46 ms per solve, ``verification/bench_scenes.py``). In 3D the band
+    grows like n^(2/3) and the storage like n^(5/3): beyond ``max_bytes`` of band storage
+    the solve raises :class:`LinearSolveError` naming the bandwidth (use ``"superlu"`` or
+    ``"pardiso"`` there), never a silent change of method.
+
+    The rows and then the columns are scaled to unit maximum before the factorisation (the
+    coupled blocks' rows differ by up to 16 decades: on the swelling scene's Jacobian the
+    row-scaled residual is then 1e-16 instead of 4e-8; SuperLU unscaled gives 5e-7). The
+    ordering is computed once per sparsity pattern (a Newton solve keeps it) and reused;
+    ``orderings`` counts how often it was computed. The relative residual of every solve is
+    checked against ``DIRECT_RTOL`` (row-scaled, as the coupled blocks' rows carry
+    different units).
+    """
+
+    def __init__(self, *, eliminate: bool = True, max_bytes: int = BANDED_MAX_BYTES):
+        self.eliminate = bool(eliminate)
+        self.max_bytes = int(max_bytes)
+        self._pattern: tuple | None = None
+        self._order = None
+        self.orderings = 0
+        self.bandwidth: tuple[int, int] | None = None
+        self.relative_residual = float("nan")
+
+    def __repr__(self) -> str:
+        return f"BandedSolver(eliminate={self.eliminate}, max_bytes={self.max_bytes})"
+
+    def _ordering(self, A: sp.csr_matrix):
+        from scipy.sparse.csgraph import reverse_cuthill_mckee
+
+        key = (A.shape, A.indptr.tobytes(), A.indices.tobytes())
+        if key != self._pattern:
+            G = (abs(A) + abs(A.T)).tocsr()
+            perm = reverse_cuthill_mckee(G, symmetric_mode=True).astype(np.int64)
+            inv = np.empty_like(perm)
+            inv[perm] = np.arange(perm.size)
+            rows = _rows(A)
+            d = inv[rows] - inv[A.indices]              # row - column in the new order
+            kl, ku = int(max(d.max(), 0)), int(max((-d).max(), 0))
+            self._pattern, self._order = key, (perm, inv, kl, ku)
+            self.orderings += 1
+        return self._order
+
+    def __call__(self, K, r: np.ndarray) -> np.ndarray:
+        import scipy.linalg as sla
+
+        A, b, known, _ = _prepare(K, r, self.eliminate, False)
+        A.sort_indices()
+        n = A.shape[0]
+        perm, inv, kl, ku = self._ordering(A)
+        rows = _rows(A)
+        empty = np.diff(A.indptr) == 0
+        if empty.any():
+            raise LinearSolveError(f"banded solve: row {int(np.argmax(empty))} of the matrix "
+                                   f"is empty (the matrix is singular)")
+        # rows, then columns, scaled to unit maximum (as _equilibrate, on the arrays)
+        a = np.abs(A.data)
+        dr = 1.0 / np.maximum.reduceat(a, A.indptr[:-1])
+        a *= dr[rows]
+        dc = np.zeros(n)
+        np.maximum.at(dc, A.indices, a)
+        dc = 1.0 / dc
+        data = A.data * dr[rows] * dc[A.indices]
+        self.bandwidth = (kl, ku)
+        need = (2 * kl + ku + 1) * n * 8
+        if need > self.max_bytes:
+            raise LinearSolveError(
+                f"banded solve: bandwidth (lower {kl}, upper {ku}) after reverse "
+                f"Cuthill-McKee needs {need / 2**20:.0f} MiB of band storage, above max_bytes "
+                f"= {self.max_bytes / 2**20:.0f} MiB; use linear solver 'superlu' or "
+                f"'pardiso' for this mesh")
+        ab = np.zeros((kl + ku + 1, n))
+        ab[ku + inv[rows] - inv[A.indices], inv[A.indices]] = data
+        y = sla.solve_banded((kl, ku), ab, (dr * np.asarray(b, float))[perm],
+                             overwrite_ab=True, overwrite_b=True, check_finite=False)
+        x = np.empty(n)
+        x[perm] = y
+        x *= dc
+        _set_known(x, A, b, known)
+        rb = dr * np.asarray(b, float)                       # the row-scaled residual
+        nb = float(np.linalg.norm(rb))
+        res = float(np.linalg.norm(dr * (A @ x) - rb))
+        self.relative_residual = res / nb if nb > 0 else res
+        if not self.relative_residual <= DIRECT_RTOL:
+            raise LinearSolveError(f"banded solve lost accuracy: row-scaled relative "
+                                   f"residual {self.relative_residual:.3e} > {DIRECT_RTOL:g}")
+        return x.reshape(np.shape(r))
+
+
+def make_banded(*, eliminate: bool = True, max_bytes: int = BANDED_MAX_BYTES) -> LinearSolver:
+    """A :class:`BandedSolver` (its own ordering cache: one per problem)."""
+    return BandedSolver(eliminate=eliminate, max_bytes=max_bytes)
+
+
 # -------------------------------------------------------------------- PARDISO
 
 def pardiso_available() -> bool:
@@ -277,7 +392,6 @@ def pardiso_available() -> bool:
     return True
 
 
-_PARDISO_RTOL = 1e-8   # a direct solve worse than this is an error (never in practice)
 
 
 class PardisoSolver:
@@ -377,10 +491,10 @@ class PardisoSolver:
         self.inertia = {2: (A.shape[0], 0), 11: None}.get(
             mtype, (int(self._solver.get_iparm(22)), int(self._solver.get_iparm(23))))
         self.relative_residual = _row_scaled_residual(A, x, b)
-        if not self.relative_residual <= _PARDISO_RTOL:
+        if not self.relative_residual <= DIRECT_RTOL:
             raise LinearSolveError(f"pardiso: row-scaled relative residual "
                                    f"{self.relative_residual:.3e}"
-                                   f" > {_PARDISO_RTOL:.0e} (matrix type {mtype})")
+                                   f" > {DIRECT_RTOL:.0e} (matrix type {mtype})")
         return x.reshape(np.shape(r))
 
     def free(self) -> None:
@@ -550,6 +664,7 @@ def make_amg(**options) -> LinearSolver:
 
 _FACTORIES: dict[str, Callable[..., LinearSolver]] = {
     "superlu": make_superlu,
+    "banded": make_banded,
     "pardiso": make_pardiso,
     "amg": make_amg,
 }

@@ -82,3 +82,24 @@ def test_control_solute_storage_without_J(monkeypatch):
 def test_control_michaelis_menten_rate_10_percent():
     bad = failing_norms(_run(k_max_factor=1.1))
     assert {"s_L2", "c_L2"} & bad, bad
+
+
+def test_michaelis_menten_as_a_reaction_object_is_the_original_forcing():
+    """species_forcing generalised to a reaction: MichaelisMentenMMS gives the same sympy
+    expressions (srepr) as the original keyword call, so the study's numbers are unchanged."""
+    import sympy as sp
+
+    from mms.coupled_species import MM_MMS, MichaelisMentenMMS, exact_solute, species_forcing
+
+    spc = css.species_case()
+    X, T = spc.base.symbols
+    e = spc.base.exprs
+    kw = dict(geometry="axisymmetric", X=X, T=T, u=e["u"], rho0_f=e["rho0_f"], M_f=e["M"],
+              div_M_f=e["div_M"], rho_s=exact_solute(X, T, "axisymmetric"),
+              rho0_c=e["rho0_c"], D_s=sp.Float(spc.params["D_s"]))
+    old = species_forcing(**kw, **{k: sp.Float(v) for k, v in MM_MMS.items()})
+    new = species_forcing(**kw, reaction=MichaelisMentenMMS())
+    for k in ("Pi_s", "Pi_c", "f_s", "f_c", "advective_factor"):
+        assert sp.srepr(old[k]) == sp.srepr(new[k]), k
+    assert spc.params == {"D_s": 0.04, "rho_cell": 1.0, "k_max": 0.2, "rho_s_m": 0.5,
+                          "growth_rate": 0.1}

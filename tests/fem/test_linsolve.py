@@ -24,7 +24,7 @@ from reference.fem.linsolve import (
     upper_triangle,
 )
 
-TOLERANCE = {"superlu": 1e-12, "pardiso": 1e-12, "amg": 1e-10}
+TOLERANCE = {"superlu": 1e-12, "banded": 1e-12, "pardiso": 1e-12, "amg": 1e-10}
 
 
 def _laplacian_2d(n: int) -> sp.csr_matrix:
@@ -325,3 +325,59 @@ def test_equilibrated_superlu_solves_a_badly_scaled_block_system():
     rhs = np.linalg.solve(D.toarray(), r)                      # A x = D^-1 r, O(1)
     assert np.abs(A @ x - rhs).max() < 1e-12 * np.abs(rhs).max()
     assert np.allclose(x, y, rtol=1e-10, atol=0)
+
+
+# ------------------------------------------------------------------ banded LU
+
+
+def test_banded_matches_superlu_on_a_badly_scaled_block_system():
+    """Rows 1e12 apart: the banded solve (equilibrated) gives the solution, its scaled
+    residual at round-off, the same x as equilibrated SuperLU to 1e-10."""
+    rng = np.random.default_rng(3)
+    n = 60
+    A = (sp.random(n, n, density=0.05, random_state=rng, format="csr") + 10 * sp.eye(n)
+         + sp.diags([1.0, 1.0], [-1, 1], shape=(n, n)))
+    D = sp.diags(np.where(np.arange(n) < n // 2, 1e12, 1.0))
+    K = (D @ A).tocsr()
+    r = D @ rng.standard_normal(n)
+    solve = get_linear_solver("banded")
+    x = solve(K, r)
+    y = get_linear_solver("superlu", equilibrate=True)(K, r)
+    assert solve.relative_residual < 1e-14
+    assert np.allclose(x, y, rtol=1e-10, atol=0)
+
+
+def test_banded_orders_once_per_pattern_and_reports_the_bandwidth():
+    """RCM turns the 2D Laplacian's natural bandwidth n into n (it is optimal there); a
+    random permutation of it (bandwidth ~ n^2) is ordered back to a band of O(n); the
+    ordering is reused while the pattern is unchanged."""
+    n = 20
+    K = _laplacian_2d(n)
+    rng = np.random.default_rng(1)
+    P = sp.eye(n * n, format="csr")[rng.permutation(n * n)]
+    Kp = (P @ K @ P.T).tocsr()
+    r = rng.standard_normal(n * n)
+    solve = get_linear_solver("banded")
+    for scale in (1.0, 2.0):
+        assert _relative_residual(Kp, solve(scale * Kp, scale * r), r) <= 1e-12
+    assert solve.orderings == 1 and max(solve.bandwidth) <= 2 * n
+    solve(K, r)
+    assert solve.orderings == 2
+
+
+def test_banded_refuses_a_band_too_wide_naming_it():
+    K = _laplacian_2d(30)
+    r = np.ones(K.shape[0])
+    with pytest.raises(LinearSolveError, match=r"bandwidth \(lower 30, upper 30\).*superlu"):
+        get_linear_solver("banded", max_bytes=10_000)(K, r)
+
+
+def test_banded_accuracy_check_is_not_vacuous(monkeypatch):
+    """Control: a band solve that returns a wrong x is reported, not returned."""
+    import scipy.linalg as sla
+
+    real = sla.solve_banded
+    monkeypatch.setattr(sla, "solve_banded", lambda *a, **k: 1.01 * real(*a, **k))
+    K = _convection_diffusion_2d(10)
+    with pytest.raises(LinearSolveError, match="lost accuracy"):
+        get_linear_solver("banded")(K, np.ones(K.shape[0]))

@@ -19,7 +19,8 @@ from .standins import CavitatingFluid, NeoHookeanGrowth
 ORDER_STUDIES = [f"mech-{g}-q{k}-{f}" for g in ("3d", "axi") for k in (1, 2)
                  for f in ("upper", "lower")] + ["mech-axi-q2-upper-cut"] + [
     f"mech-{g}-q2-{f}-fbar" for g in ("3d", "axi") for f in ("upper", "lower")] + [
-    f"mech-axi-q{k}-upper-finite" for k in (1, 2)] + ["mech-3d-q1-paper-kappa"]
+    f"mech-axi-q{k}-upper-finite" for k in (1, 2)] + ["mech-3d-q1-paper-kappa",
+                                                      "mech-axi-q1-paper-kappa-growing"]
 
 
 @pytest.mark.parametrize("name", ORDER_STUDIES)
@@ -86,7 +87,7 @@ def test_finite_strain_study_rejects_a_law_right_only_to_first_order():
     second order in the strain)."""
     case = ms.manufactured("axisymmetric", "upper", amplitude=ms.FINITE_AMPLITUDE)
     r = ms.run_order_study("control", "axisymmetric", 2, "upper", True, case=case,
-                           formulation="plain", levels=ms.FINITE_LEVELS[0],
+                           formulation="plain", levels=ms.FINITE_LEVELS[2][0],
                            model=TissueModel(LinearisedWLC(), fluid="upper",
                                              kappa_f=ms.KAPPA_F_MMS))
     assert not r.passed, r.table()
@@ -136,3 +137,59 @@ def test_paper_kappa_study_rejects_the_locking_plain_formulation():
     no longer converges); F-bar passes the same study (test_order_study_quick)."""
     r = ms.run_paper_kappa(True, "plain", levels=[2, 3])
     assert not r.passed and r.observed_order["L2"] < 0.0, r.table()
+
+
+@pytest.mark.parametrize("geometry, factor, amplitude", [
+    ("axisymmetric", 1.1, 1), ("axisymmetric", 0.9, 1), ("3d", 1.1, 1),
+    ("axisymmetric", 1.1, ms.FINITE_AMPLITUDE)])
+def test_q1_quick_studies_see_a_10_percent_error_in_kappa_f(geometry, factor, amplitude):
+    """The Q1 upper-bound quick studies (small and finite strain) fail when the solver's
+    kappa_f is 10 % off the manufactured one: the fluid growth mismatch (``_mismatch``)
+    and the finest quick levels are chosen so that kappa_f's shift of u exceeds the Q1
+    error there. Measured: axi L2 order 0.35 (x1.1), 3D finest pair 0.73, finite 0.77."""
+    case = ms.manufactured(geometry, "upper", amplitude=amplitude)
+    model = TissueModel(WLCCollagen(), fluid="upper", kappa_f=factor * ms.KAPPA_F_MMS)
+    levels = (ms.FINITE_LEVELS[1][0] if amplitude != 1 else None)
+    r = ms.run_order_study("control", geometry, 1, "upper", True, case=case, model=model,
+                           levels=levels)
+    assert "L2" in r.failing_norms(), r.table()
+    assert r.observed_order["L2"] < 2.0 - ms.ORDER_TOL, r.table()   # the order, not a cap
+
+
+def test_paper_kappa_growing_loses_l2_order_to_the_switch_not_to_fbar():
+    """Register R99: with the (cavitation) switch removed from both the manufactured law
+    and the solver, F-bar Q1 at the paper's kappa_f keeps L2 order 2 on the same growing
+    MMS (measured 2.00 on n = 16, 32, 64 and on 8, 16, 32), while with the
+    switch the quick L2 order is 1.11 (finest pair 1.02): the loss is the unilateral
+    constraint's."""
+    r = ms.run_paper_kappa_growing(True, cavitation=False, levels=[8, 16, 32])
+    assert r.passed and r.observed_order["L2"] > 1.8, r.table()
+
+
+class ScaledNetwork(WLCCollagen):
+    """The network's stress (and tangent) 10 % too stiff (control)."""
+
+    def first_piola(self, F, **kw):
+        return 1.1 * super().first_piola(F, **kw)
+
+    def tangent(self, F, **kw):
+        return 1.1 * super().tangent(F, **kw)
+
+
+def test_paper_kappa_growing_sees_a_10_percent_error_in_the_network():
+    """Control: at the paper's kappa_f the fluid fixes the volume, but a 10 % error in
+    the network's (deviatoric) stress still moves u by more than the Q1 error: the study
+    fails by its L2 order (measured 0.61, finest pair 0.36, against 1.11 and 1.02)."""
+    r = ms.run_paper_kappa_growing(True, collagen=ScaledNetwork())
+    assert "L2" in r.failing_norms() and r.observed_order["L2"] < 0.8, r.table()
+
+
+def test_the_switch_moves_u_by_o_of_one_over_kappa_f_only():
+    """Register R99: the solver without the switch on the switched MMS converges at L2
+    order 2 (errors 5.1e-4, 1.3e-4, 3.2e-5 on n = 8, 16, 32, measured), below the errors
+    with the switch: the exact solutions with and without the switch differ by
+    O(kappa_f^-1) (the fluid's gap J^* - 1 is 2e-6 here), which the discrete contact set
+    does not resolve."""
+    errs = [ms.solve_by_kappa_continuation("axisymmetric", n, solver_cavitation=False)[0]["L2"]
+            for n in (8, 16, 32)]
+    assert np.log2(errs[-2] / errs[-1]) > 1.8, errs

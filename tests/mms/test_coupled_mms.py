@@ -10,6 +10,7 @@ visible above the tolerance.
 from __future__ import annotations
 
 import numpy as np
+import sympy as sp
 import pytest
 
 from mms.coupled import D_F_MMS, manufactured_coupled
@@ -130,7 +131,9 @@ def test_lower_pressure_is_the_numpy_lower_bound():
 def test_body_force_is_the_mechanics_mms(geometry, fluid, time_dependent):
     c = case(geometry, fluid, time_dependent)
     X = points(geometry, 50, 5)
-    b = ms.manufactured(geometry, fluid).body_force(X)
+    # the coupled case keeps _exact_fields' default 3 % mismatch (the mechanics studies'
+    # is 10 %, ms._mismatch): the mechanics case with that mismatch
+    b = ms.manufactured(geometry, fluid, mismatch=sp.Rational(3, 100)).body_force(X)
     assert np.allclose(c.body_force(X, 0.0), b, rtol=1e-12, atol=1e-12 * np.abs(b).max())
     if not time_dependent:   # and nothing depends on t
         assert np.allclose(c.body_force(X, 2.0), b, rtol=1e-12, atol=1e-12 * np.abs(b).max())

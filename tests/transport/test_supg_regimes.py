@@ -102,16 +102,21 @@ def test_wrong_diffusivity_fails_transitional(name):
     assert "L2" in result.failing_norms(), result.table()
 
 
-@pytest.mark.parametrize("name", ["solute-1d-p2-transitional", "solute-axi-p2-transitional"])
+@pytest.mark.parametrize("name", ["solute-1d-p2-transitional", "solute-axi-p2-transitional",
+                                  "solute-3d-p2-transitional"])
 def test_dropped_supg_diffusion_fails_p2_transitional(name):
     """Without the Hessian term the P2 SUPG residual is inconsistent by tau a.grad w D
-    div grad rho, O(h^2) here (tau ~ h^2/D for Pe_h < 1): the L2 order falls from 3 to ~2,
-    below the guaranteed k + 1/2 less the slack (2.3). In 3D the quick levels (h >= 1/8)
-    are too coarse to see it (L2 2.60, not rejected; the full form, to n = 12, gives 2.263,
-    ``test_dropped_supg_diffusion_fails_3d_p2_full``)."""
+    div grad rho, O(h^2) here (tau ~ h^2/D for Pe_h < 1; for Q2 the element-matrix tau is
+    near that limit on every level): the L2 order falls from 3 to ~2, below the guaranteed
+    k + 1/2 less the slack (2.3), and it is the order that rejects it (in 1D the Cea cap
+    too; in 3D the finest error is under its cap). 3D: the quick form goes to n = 12, where
+    Pe_h ~ 1 (``solute_studies.TRANSITIONAL_D``; with the former D = 0.13 and n <= 8 the
+    L2 order was 2.60, not rejected); it runs the whole quick study, ~11 s."""
     result = _run(name, problem_cls=DroppedSUPGDiffusion)
     assert not result.passed, result.table()
-    assert result.observed_order["L2"] < 2.3, result.table()
+    assert "L2" in result.failing_norms(), result.table()
+    low = result.expected_order["L2"] - result.tolerance["L2"]       # k + 1/2 - 0.2
+    assert result.observed_order["L2"] < low, result.table()
 
 
 @pytest.mark.slow
@@ -120,6 +125,7 @@ def test_dropped_supg_diffusion_fails_3d_p2_full():
     result = st.spatial_study("neg", geometry, order, regime, full,
                               problem_cls=DroppedSUPGDiffusion)
     assert not result.passed, result.table()
+    assert result.observed_order["L2"] < 2.3, result.table()
 
 
 @pytest.mark.parametrize("name", ["solute-1d-p1-transitional", "solute-1d-p2-transitional"])

@@ -200,3 +200,126 @@ def test_scene_band_comes_from_the_refinement_triple(scene_run):
         (bare / f).write_bytes((scene_run / f).read_bytes())
     ref0 = cmp.reference(f"scene:{bare}")
     assert ref0.band["displacement"] < 1e-12 and "no refinement triple" in ref0.note
+
+
+# ------------------------------------------------------------------ an ODE in t (no coordinates)
+ODE = "collagen-time-be"          # d rho0_c/dt = Pi^c(t) at three batch points, t in [0, 20] s
+
+
+def _collagen_case():
+    from verification import fluid_studies as fs
+
+    return fs.collagen_time_case("first_order")
+
+
+def _collagen_exact(times):
+    """The study's own exact rho0_c (its exact_gain: sympy's integral, not the export)."""
+    case = _collagen_case()
+    return case.rho0_c_ini + np.outer([case.exact_gain(t) for t in times], case.amplitudes)
+
+
+def _components(name: str, values) -> dict:
+    """One CSV column per component, NAME[k]."""
+    return {f"{name}[{k}]": values[:, k] for k in range(values.shape[1])}
+
+
+def test_an_ode_study_takes_a_csv_of_t_and_fields(tmp_path, capsys):
+    """collagen-time-be has no coordinates: a CSV of t and the field columns (one per
+    component, rho0_c[k]). The study's exact rho0_c at 41 times agrees to round-off (--tol
+    1e-9 kg/m^3 on ~500); the reference's own values agree at --tol 0; the source agrees
+    through --field with its unit; rho0_c[1] 1 % high at t = 10 s disagrees, the report
+    naming t = 10 (the other components still agree)."""
+    t = np.linspace(0.0, 20.0, 41)
+    c = _collagen_exact(t)
+    js = tmp_path / "r.json"
+    p = _csv(tmp_path / "ours.csv", {"t": t, **_components("rho0_c", c)})
+    assert main(["compare", p, "--against", ODE, "--tol", "1e-9", "--json", str(js)]) == 0
+    r = json.loads(js.read_text())
+    assert r["agrees"] and set(r["fields"]) == {"rho0_c[0]", "rho0_c[1]", "rho0_c[2]"}
+    assert max(v["max"] for v in r["fields"].values()) < 1e-12 * c.max()
+    assert r["results"][0]["t_range"] == [0.0, 20.0] and r["results"][0]["t"] is None
+    ref = cmp.reference(ODE)
+    assert ref.dim == 0 and ref.time_interval == (0.0, 20.0) and ref.time_dependent
+    own = ref.quantities["rho0_c"][0](np.zeros((0, t.size)), t).T      # (41, 3)
+    p0 = _csv(tmp_path / "own.csv", {"t": t, **_components("rho0_c", own)})
+    assert main(["compare", p0, "--against", ODE]) == 0                   # --tol 0
+    import sympy as sp
+
+    case = _collagen_case()
+    Pi = sp.lambdify(case.t, case.Pi)(t) * case.amplitudes[2]
+    ps = _csv(tmp_path / "source.csv", {"t": t, "Pi": Pi})
+    assert main(["compare", ps, "--against", ODE, "--field", "Pi=source[2]:kg/m^3/s",
+                 "--tol", "1e-12"]) == 0
+    bad = c.copy()
+    bad[20, 1] *= 1.01                                                   # t = 10 s
+    pb = _csv(tmp_path / "bad.csv", {"t": t, **_components("rho0_c", bad)})
+    capsys.readouterr()
+    assert main(["compare", pb, "--against", ODE, "--tol", "1e-9", "--json", str(js),
+                 "--plot", str(tmp_path / "diff.png")]) == 1                # plotted along t
+    out = capsys.readouterr().out
+    assert (tmp_path / "diff.png").stat().st_size > 0
+    r = json.loads(js.read_text())
+    off = r["fields"]["rho0_c[1]"]
+    assert not off["agrees"] and off["where_max"] == [10.0]
+    assert off["max"] == pytest.approx(0.01 * c[20, 1], rel=1e-9)
+    assert r["fields"]["rho0_c[0]"]["agrees"] and r["fields"]["rho0_c[2]"]["agrees"]
+    assert f"bad.csv rho0_c[1] (ours rho0_c[1]): max {off['max']:.3e} at t = 10, " in out
+
+
+def test_an_ode_solver_is_measured_first_order(tmp_path):
+    """Backward Euler solutions of the collagen ODE at dt = 1, 0.5, 0.25 s (the other
+    code's, here ours: integrate_collagen), one CSV each: the observed order in the time
+    step (h = time range / rows) is 1."""
+    import sympy as sp
+
+    from reference.transport.collagen import integrate_collagen
+
+    case = _collagen_case()
+    Pi = sp.lambdify(case.t, case.Pi)
+    snaps = []
+    for dt in (1.0, 0.5, 0.25):
+        t = np.linspace(0.0, 20.0, round(20.0 / dt) + 1)
+        c = np.array(integrate_collagen(np.full(3, case.rho0_c_ini),
+                                        lambda s: case.amplitudes * Pi(s), t, scheme="be"))
+        p = _csv(tmp_path / f"be_{dt}.csv", {"t": t, **_components("rho0_c", c)})
+        snaps += cmp.read_result(p)
+    r = cmp.compare(snaps, cmp.reference(ODE), {}, tol=1.0)
+    for k in range(3):
+        order = r["observed_order"][f"rho0_c[{k}]"]
+        assert abs(order["fit"] - 1.0) < 0.1 and abs(order["finest_pair"] - 1.0) < 0.1, order
+
+
+@pytest.mark.parametrize("columns,argv,names", [
+    # coordinates for an ODE: the problem named
+    ({"x": [0.0, 0.0], "t": [0.0, 1.0], "rho0_c[0]": [500.0, 500.0]}, [],
+     ["collagen-time-be is an ODE in t with no coordinates", "t in [0, 20] s",
+      "a column t and the field columns only"]),
+    ({"x": [0.0], "t": [1.0], "rho0_c[0]": [500.0]}, [],
+     ["collagen-time-be is an ODE in t", "1 coordinate(s) (x)"]),
+    ({"t": [0.0, 25.0], "rho0_c[0]": [500.0, 500.0]}, [],
+     ["row 1 at t = 25 s is outside the time interval of collagen-time-be"]),
+    ({"t": [0.0, 1.0], "rho0_c": [500.0, 500.0]}, [], ["name it rho0_c[k]"]),
+    ({"t": [0.0, 1.0], "c": [500.0, 500.0]}, ["--field", "c=rho0_c[3]"],
+     ["our rho0_c has 3 component(s)"]),
+])
+def test_bad_ode_input_exits_2_naming_it(tmp_path, capsys, columns, argv, names):
+    p = _csv(tmp_path / "in.csv", {k: np.asarray(v) for k, v in columns.items()})
+    assert main(["compare", p, "--against", ODE, *argv]) == 2
+    err = capsys.readouterr().err
+    for n in names:
+        assert n in err, err
+
+
+def test_a_csv_of_t_and_fields_against_a_study_with_coordinates_exits_2(tmp_path, capsys):
+    """Columns t and fields alone are for an ODE: against a study with coordinates the
+    former message (a header row starting with x), naming the study; a CSV with x and
+    several times is still refused as before."""
+    p = _csv(tmp_path / "t.csv", {"t": np.array([0.0, 0.5]), "rho_s": np.array([1.0, 1.0])})
+    assert main(["compare", p, "--against", "solute-1d-p1-diffusive"]) == 2
+    err = capsys.readouterr().err
+    assert "expected a header row starting with column 'x'" in err
+    assert "solute-1d-p1-diffusive has 1 coordinates" in err
+    q = _csv(tmp_path / "xt.csv", {"x": np.array([0.2, 0.4]), "t": np.array([0.0, 0.5]),
+                                   "rho_s": np.array([1.0, 1.0])})
+    assert main(["compare", q, "--against", "solute-1d-p1-diffusive"]) == 2
+    assert "column t holds 2 times; give one time per file" in capsys.readouterr().err

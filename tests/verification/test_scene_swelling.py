@@ -127,8 +127,8 @@ def test_transport_stage_time_scale_lb_c_fills_the_tendon_lb_a_does_not(lba, lbc
 def test_two_stage_time_grid_and_its_checks(tmp_path):
     full = load_scene("swelling")
     t = SwellingKind(full).times()
-    assert t.size == 51 + 355 and t[50] == 25.0 and t[-1] == 1800.0
-    assert np.allclose(np.diff(t[:51]), 0.5) and np.allclose(np.diff(t[50:]), 5.0)
+    assert t.size == 51 + 71 and t[50] == 25.0 and t[-1] == 1800.0
+    assert np.allclose(np.diff(t[:51]), 0.5) and np.allclose(np.diff(t[50:]), 25.0)
     assert np.array_equal(time_grid(20.0, 0.5, 25.0, 5.0), np.linspace(0, 20, 41))
     text = open(full.path).read()
     for old, new, name in (('t_switch = {value = 25.0', 't_switch = {value = 25.2', "t_switch"),

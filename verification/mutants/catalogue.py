@@ -579,7 +579,9 @@ def _law_scalings() -> list[Mutant]:
                       f"strain-energy source rate constant k_psi x{f}",
                       _constant("reference.sources:strain_energy_constants", "k_psi", f,
                                 "reference.sources:strain_energy_source_derivative"),
-                      SOURCE_LAW + (T + "coupling/test_species.py",), ()))
+                      SOURCE_LAW + (T + "coupling/test_species.py",
+                                    T + "coupling/test_strain_energy_study.py"),
+                      ("coupled-axi-q1-upper-strain-energy",)))
     return out
 
 

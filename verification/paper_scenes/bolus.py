@@ -99,7 +99,8 @@ SPEC = {
         "method": Param("str", "-", choices=("monolithic", "staggered", "accelerated")),
         "rtol": Param("float", "1", exclusive_minimum=0.0),
         "max_passes": Param("int", "1", minimum=1),
-        "linear_solver": Param("str", "-", choices=("superlu", "pardiso", "amg", "auto"),
+        "linear_solver": Param("str", "-",
+                               choices=("superlu", "banded", "pardiso", "amg", "auto"),
                                help="auto: pardiso if installed, else superlu"),
     },
 }

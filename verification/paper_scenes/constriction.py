@@ -58,7 +58,7 @@ SPEC = {
         "method": Param("str", "-", choices=("monolithic", "staggered", "accelerated")),
         "rtol": Param("float", "1", exclusive_minimum=0.0),
         "max_passes": Param("int", "1", minimum=1),
-        "linear_solver": Param("str", "-", choices=("superlu", "pardiso", "amg")),
+        "linear_solver": Param("str", "-", choices=("superlu", "banded", "pardiso", "amg")),
     },
 }
 
@@ -313,8 +313,14 @@ class ConstrictionKind:
                 tri = mtri.Triangulation(1e3 * pts[:, 0], 1e3 * pts[:, 1],
                                          np.vstack([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]]))
                 if label == "eg2conc":
-                    c = ax.tripcolor(tri, point["rho0_f"], shading="gouraud", cmap="viridis")
-                    fig.colorbar(c, ax=ax, label="rho0^f (kg/m^3)")
+                    # the change from the initial 500 kg/m^3 is ~1e-2 of it: plotted as the
+                    # change, so the colour bar needs no offset notation
+                    ini = self.scene.value("model", "rho0_f")
+                    c = ax.tripcolor(tri, np.asarray(point["rho0_f"]) - ini,
+                                     shading="gouraud", cmap="viridis")
+                    cb = fig.colorbar(c, ax=ax, label=f"rho0^f - {ini:g} kg/m^3 (kg/m^3)")
+                    cb.formatter.set_useOffset(False)
+                    cb.update_ticks()
                 else:
                     fz = np.tile(cell["flux_reference"][0][:, 1], 2)
                     c = ax.tripcolor(tri, facecolors=fz, cmap="coolwarm")

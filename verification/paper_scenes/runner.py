@@ -302,8 +302,11 @@ def _finish(scene, kind, out, history, records, outputs, fig_time) -> dict:
     headline = kind.headline(fields_at, history)
     readings = scene.meta.get("readings", None)
     mr = kind.mesh_record()
+    t = scene.values("time")
+    steps = (f"BE dt {t['dt']} s" + (f" to {t['t_switch']} s, then {t['dt_late']} s"
+                                      if "dt_late" in t else ""))
     caption = (f"{scene.name}: {scene.meta['description']}. Mesh: {mr['n_elements']} elements,"
-               f" Q{mr['order']}; BE dt {scene.value('time', 'dt')} s; solver {kind.solver}"
+               f" Q{mr['order']}; {steps}; solver {kind.solver}"
                + (f"; readings {', '.join(readings)}" if readings else "")
                + ("; quick form" if scene.quick else "") + _changed(scene))
     figures = kind.figures(out, fields_at, history, caption)

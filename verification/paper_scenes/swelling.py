@@ -94,7 +94,7 @@ SPEC = {
         "method": Param("str", "-", choices=("monolithic", "staggered")),
         "rtol": Param("float", "1", exclusive_minimum=0.0),
         "max_passes": Param("int", "1", minimum=1),
-        "linear_solver": Param("str", "-", choices=("superlu", "pardiso")),
+        "linear_solver": Param("str", "-", choices=("superlu", "banded", "pardiso")),
     },
 }
 
@@ -392,12 +392,12 @@ class SwellingKind:
             fig, ax = plt.subplots(figsize=(6.4, 4.8))
             if label == "volume_evolution":
                 t, V = np.asarray(history["t"]), np.asarray(history["volume"])
-                ax.plot(t, V, label="computed")
-                V0 = self.V0
+                ax.plot(t, 1e9 * V, label="computed")
+                V0 = 1e9 * self.V0
                 pt = [(0.0, V0), (25.0, V0 * 1.016), (1800.0, V0 * 1.084)]
                 ax.plot(*zip(*pt), "o", mfc="none", label="paper: +1.6 % at 25 s, 8.4 % at 1800 s")
                 ax.set_xlabel("t (s)")
-                ax.set_ylabel("volume of the tendon (m^3)")
+                ax.set_ylabel("volume of the tendon (mm^3)")
                 ax.legend()
             elif label in ("before_growth", "after_growth"):
                 tt = 0.0 if label == "before_growth" else t_fig
