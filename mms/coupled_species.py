@@ -139,8 +139,11 @@ def species_forcing(*, geometry: str, X, T, u, rho0_f, M_f, div_M_f=None, rho_s,
         if None in (rho_cell, k_max, rho_s_m):
             raise ValueError("species_forcing needs a reaction or the Michaelis-Menten "
                              "constants rho_cell, k_max, rho_s_m")
+        reaction = MichaelisMentenMMS(rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m)
     elif not isinstance(reaction, (MichaelisMentenMMS, StrainEnergyMMS)):
         raise TypeError(f"unknown reaction {reaction!r}")
+    if isinstance(reaction, StrainEnergyMMS) and (rho0_c_ini is None or axes is None):
+        raise ValueError("the strain-energy source needs rho0_c_ini and axes")
     dim = len(X)
     F = deformation_gradient(u, X, geometry)
     J = F.det()
@@ -154,17 +157,9 @@ def species_forcing(*, geometry: str, X, T, u, rho0_f, M_f, div_M_f=None, rho_s,
     # DIV(a M^f) = GRAD a . M^f + a DIV M^f: DIV M^f is reused, not differentiated again
     div_adv = sum(sp.diff(a, X[i]) * M_f[i] for i in range(dim)) + a * div_M_f
     div_flux = _divergence(Md, X, geometry) + div_adv
-    if reaction is None:                            # the original Michaelis-Menten path
-        pi_s = msrc.michaelis_menten(rho_s=rho_s, rho_cell=rho_cell, k_max=k_max,
-                                     rho_s_m=rho_s_m)["s"]
-        Pi_s = J * pi_s
-        Pi_c = -Pi_s
-    else:
-        if isinstance(reaction, StrainEnergyMMS) and (rho0_c_ini is None or axes is None):
-            raise ValueError("the strain-energy source needs rho0_c_ini and axes")
-        Pi = reaction.sources(J=J, F=F, rho_s=rho_s, rho0_c=rho0_c, rho0_c_ini=rho0_c_ini,
-                              axes=axes)
-        Pi_s, Pi_c = Pi["s"], Pi["c"]
+    Pi = reaction.sources(J=J, F=F, rho_s=rho_s, rho0_c=rho0_c, rho0_c_ini=rho0_c_ini,
+                          axes=axes)
+    Pi_s, Pi_c = Pi["s"], Pi["c"]
     f_s = sp.diff(J * rho_s, T) + div_flux - Pi_s
     # Pi^c = -Pi^s for both reactions; written -Pi^c so that f_c is the collagen balance's
     # (for Michaelis-Menten -(-Pi^s) is the same sympy expression as the former + Pi^s)
@@ -222,21 +217,12 @@ def manufactured_species(geometry: str, fluid: str = "upper", *, D_s: float = D_
     X, T = base.symbols
     e = base.exprs
     rs = exact_solute(X, T, geometry)
-    if reaction is None:              # the Michaelis-Menten call as it always was
-        out = species_forcing(geometry=geometry, X=X, T=T, u=e["u"], rho0_f=e["rho0_f"],
-                              M_f=e["M"], div_M_f=e["div_M"], rho_s=rs, rho0_c=e["rho0_c"],
-                              D_s=sp.Float(D_s), rho_cell=sp.Float(rho_cell),
-                              k_max=sp.Float(k_max), rho_s_m=sp.Float(rho_s_m))
-        params = {"D_s": D_s, "rho_cell": rho_cell, "k_max": k_max, "rho_s_m": rho_s_m,
-                  "growth_rate": growth_rate}
-        reaction = MichaelisMentenMMS(rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m)
-    else:
-        out = species_forcing(geometry=geometry, X=X, T=T, u=e["u"], rho0_f=e["rho0_f"],
-                              M_f=e["M"], div_M_f=e["div_M"], rho_s=rs, rho0_c=e["rho0_c"],
-                              D_s=sp.Float(D_s), reaction=reaction,
-                              rho0_c_ini=base.fields["rho0_c_ini"],
-                              axes=_axes_sym(geometry))
-        params = {"D_s": D_s, **reaction.params(), "growth_rate": growth_rate}
+    reaction = reaction or MichaelisMentenMMS(rho_cell=rho_cell, k_max=k_max, rho_s_m=rho_s_m)
+    out = species_forcing(geometry=geometry, X=X, T=T, u=e["u"], rho0_f=e["rho0_f"],
+                          M_f=e["M"], div_M_f=e["div_M"], rho_s=rs, rho0_c=e["rho0_c"],
+                          D_s=sp.Float(D_s), reaction=reaction,
+                          rho0_c_ini=base.fields["rho0_c_ini"], axes=_axes_sym(geometry))
+    params = {"D_s": D_s, **reaction.params(), "growth_rate": growth_rate}
     args = list(X) + [T]
     dim = len(X)
     return ManufacturedSpecies(

@@ -52,8 +52,6 @@ from reference.transport.fluid import (
 )
 from verification.convergence import (
     Level,
-    study_provenance,
-    study_units,
     StudyResult,
     interpolant_caps,
     register_study,
@@ -1042,8 +1040,12 @@ def collagen_time_case(law: str = "first_order") -> CollagenTimeCase:
     raise ValueError(f"law must be 'first_order' or 'michaelis_menten', got {law!r}")
 
 
+COLLAGEN_TIME_T_END = 20.0      # s, the collagen time studies' end time
+
+
 def collagen_time_study(scheme: str, dts, *, study: str, law: str = "first_order",
-                        caps=None, t_end: float = 20.0, lag_source: bool = False) -> StudyResult:
+                        caps=None, t_end: float = COLLAGEN_TIME_T_END,
+                        lag_source: bool = False) -> StudyResult:
     """d rho0^c/dt = Pi^c with a prescribed driver; exact rho0^c by sympy integration
     (the problem: :func:`collagen_time_case`, also exported by ``growthref mms export``).
 

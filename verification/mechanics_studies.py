@@ -94,15 +94,17 @@ def _axes_sym(geometry: str) -> sp.Matrix:
     return sp.Matrix([[1, 0, 0], [0, 0, 1], [0, 1, 0]])    # e_r, e_theta, e_z in (r, z, theta)
 
 
-def symbolic_law(fluid: str, kappa_f: float = KAPPA_F_MMS):
-    """P(F, q, N) from the mms twins: WLC collagen plus the upper or lower fluid bound."""
+def symbolic_law(fluid: str, kappa_f: float = KAPPA_F_MMS, cavitation: bool = True):
+    """P(F, q, N) from the mms twins: WLC collagen plus the upper or lower fluid bound
+    (``cavitation=False``: the upper bound's fluid bears tension too, no switch)."""
     def P(F, q, N):
         Pc = mcol.collagen_first_piola(F, rho0_c=q["rho0_c"], rho0_c_ini=q["rho0_c_ini"],
                                        axes=N)
         if fluid == "upper":
             return Pc + mflu.fluid_first_piola(F, rho0_f=q["rho0_f"],
                                                rho0_f_sat=q["rho0_f_sat"],
-                                               kappa_f=sp.Float(kappa_f), cavitation=True)
+                                               kappa_f=sp.Float(kappa_f),
+                                               cavitation=cavitation)
         if fluid == "lower":
             return lower_bound_first_piola(Pc, F)
         return Pc
@@ -112,14 +114,15 @@ def symbolic_law(fluid: str, kappa_f: float = KAPPA_F_MMS):
 @functools.lru_cache(maxsize=16)
 def manufactured(geometry: str, fluid: str, *, growth: bool = True, hoop_sign: int = 1,
                  interface: str = "aligned", amplitude=1, kappa_f: float = KAPPA_F_MMS,
-                 mismatch=None):
+                 mismatch=None, cavitation: bool = True):
     """The manufactured problem (cached: building the compiled law takes seconds).
     ``mismatch``: the fluid growth mismatch of ``_exact_fields`` (a sympy number; default
-    ``_mismatch(kappa_f, interface)``)."""
+    ``_mismatch(kappa_f, interface)``); ``cavitation``: the (cavitation) switch in the
+    upper bound's law (:func:`symbolic_law`)."""
     X = X3 if geometry == "3d" else XA
     u = exact_displacement(geometry, amplitude)
     case = manufactured_mechanics(u, X, geometry=geometry,
-                                  first_piola=symbolic_law(fluid, kappa_f),
+                                  first_piola=symbolic_law(fluid, kappa_f, cavitation),
                                   fields=_exact_fields(geometry, growth, interface, amplitude,
                                                        _mismatch(kappa_f, interface)
                                                        if mismatch is None else mismatch),
@@ -663,8 +666,7 @@ def solve_by_kappa_continuation(geometry: str, n: int, *, stages=PAPER_KAPPA_STA
     u, wall = None, 0.0
     solver_cavitation = cavitation if solver_cavitation is None else solver_cavitation
     for k in stages:
-        case = manufactured(geometry, "upper", kappa_f=k) if cavitation else \
-            manufactured_without_switch(geometry, k)
+        case = manufactured(geometry, "upper", kappa_f=k, cavitation=cavitation)
         model = TissueModel(collagen or WLCCollagen(), fluid="upper", kappa_f=k,
                             cavitation=solver_cavitation)
         err, solver, sol, w = solve_mms(geometry, 1, "upper", n, model=model, case=case,
@@ -672,24 +674,6 @@ def solve_by_kappa_continuation(geometry: str, n: int, *, stages=PAPER_KAPPA_STA
                                         initial="interpolant" if u is None else u)
         u, wall = sol.u, wall + w
     return err, solver, sol, wall
-
-
-@functools.lru_cache(maxsize=8)
-def manufactured_without_switch(geometry: str, kappa_f: float):
-    """The growing case with the fluid bearing tension too (no (cavitation) switch in the
-    twin's law): the contrast of ``mech-axi-q1-paper-kappa-growing``."""
-    X = X3 if geometry == "3d" else XA
-
-    def P(F, q, N):
-        Pc = mcol.collagen_first_piola(F, rho0_c=q["rho0_c"], rho0_c_ini=q["rho0_c_ini"],
-                                       axes=N)
-        return Pc + mflu.fluid_first_piola(F, rho0_f=q["rho0_f"], rho0_f_sat=q["rho0_f_sat"],
-                                           kappa_f=sp.Float(kappa_f), cavitation=False)
-    return manufactured_mechanics(exact_displacement(geometry), X, geometry=geometry,
-                                  first_piola=P,
-                                  fields=_exact_fields(geometry, True, "aligned", 1,
-                                                       _mismatch(kappa_f)),
-                                  axes=_axes_sym(geometry))
 
 
 def run_paper_kappa_growing(quick: bool = True, *, cavitation: bool = True,

@@ -71,7 +71,6 @@ parameters); :func:`to_json`, :func:`python_source`, :func:`c_sources` print it 
 from __future__ import annotations
 
 import functools
-import inspect
 import json
 import os
 from collections.abc import Callable
@@ -542,7 +541,7 @@ def _collagen(study: str, scheme: str, law: str = "first_order") -> Manufactured
         case.driver_name: _q(drivers, "kg/m^3", drv_what),
     }
     dts = fs.COLLAGEN_TIME_DTS
-    t_end = float(inspect.signature(fs.collagen_time_study).parameters["t_end"].default)
+    t_end = fs.COLLAGEN_TIME_T_END
     params = {"rho0_c_ini": Parameter(c0, "kg/m^3", "initial collagen concentration "
                                                     "(reference.parameters.SWELLING)"),
               "amplitudes": Parameter(tuple(float(a) for a in case.amplitudes), "1",

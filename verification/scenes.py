@@ -152,7 +152,8 @@ def fe_uniaxial(case: UniaxialCase, stretches, *, geometry: str = "axisymmetric"
 
     def solve_at(lam: float, u_prev, lam_prev, depth: int = 0):
         """Newton at axial stretch ``lam`` from the predictor; on failure (an inadmissible
-        predictor or no convergence) reach ``lam`` through the midpoint, up to 8 halvings."""
+        predictor or no convergence) reach ``lam`` through the midpoint, up to
+        ``FE_NEWTON["halvings"]`` halvings."""
         problem = MechanicsProblem(mesh=mesh, geometry=geometry, order=order, model=model,
                                    fields=_fields(case), axes=axes,
                                    dirichlet=_grip_conditions(geometry, lam, length, radius),
@@ -182,7 +183,7 @@ def fe_uniaxial(case: UniaxialCase, stretches, *, geometry: str = "axisymmetric"
             res = newton(lambda x: solver.residual(x, 1.0), lambda x: solver.jacobian(x, 1.0),
                          u0, atol=atol, rtol=FE_NEWTON["rtol"], max_iter=max_iter)
         except (NewtonError, ValueError, FloatingPointError):
-            if u_prev is None or depth >= 8:
+            if u_prev is None or depth >= FE_NEWTON["halvings"]:
                 raise
             mid = 0.5 * (lam + lam_prev)
             _, u_mid, _, _ = solve_at(mid, u_prev, lam_prev, depth + 1)

@@ -96,3 +96,29 @@ class DirichletRows:
 def apply_dirichlet_rows(K: sp.csr_matrix, rows: np.ndarray, k: np.ndarray) -> sp.csr_matrix:
     """One-off form of :class:`DirichletRows` for a matrix without a cached pattern."""
     return DirichletRows(K.indptr, K.indices, rows).apply(K, k)
+
+
+def constrained_rows(J: sp.spmatrix, dofs: np.ndarray) -> sp.csr_matrix:
+    """J with the rows ``dofs`` replaced by unit rows (Dirichlet constraints), CSR.
+
+    The same matrix, entry for entry and in the same storage order, as
+    ``J.tolil(); J[dofs, :] = 0; J[dofs, dofs] = 1; J.tocsr()`` for a canonical CSR J
+    (sorted indices, no duplicates), built directly from the CSR arrays: the LIL round
+    trip took a third of a 3D P2 solve.
+    """
+    J = sp.csr_matrix(J)
+    if not J.has_canonical_format:
+        J.sum_duplicates()
+    n = J.shape[0]
+    dofs = np.unique(np.asarray(dofs, dtype=np.int64))
+    fixed = np.zeros(n, bool)
+    fixed[dofs] = True
+    rows = np.repeat(np.arange(n), np.diff(J.indptr))
+    keep = ~fixed[rows]
+    r = np.concatenate([rows[keep], dofs])
+    c = np.concatenate([J.indices[keep].astype(np.int64), dofs])
+    v = np.concatenate([J.data[keep], np.ones(dofs.size)])
+    order = np.lexsort((c, r))
+    indptr = np.concatenate([[0], np.cumsum(np.bincount(r, minlength=n))])
+    return sp.csr_matrix((v[order], c[order].astype(J.indices.dtype),
+                          indptr.astype(J.indptr.dtype)), shape=J.shape)

@@ -228,16 +228,41 @@ def _row_scaled_residual(A, x, b) -> float:
     """||D (A x - b)|| / ||D b||, D = 1 / max_j |A_ij| per row: the backward error of a
     solve whose rows carry different units (the coupled problem's blocks), where the
     plain relative residual is dominated by the largest rows."""
-    d = abs(A).max(axis=1).toarray().ravel()
+    d = _row_max(A)
     d = np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0), 1.0)
-    return _relative_residual(sp.diags(d) @ A, x, d * b)
+    rb = d * np.asarray(b, float)
+    nb = float(np.linalg.norm(rb))
+    res = float(np.linalg.norm(d * (A @ x) - rb))
+    return res / nb if nb > 0 else res
+
+
+def _row_max(A: sp.csr_matrix, data: np.ndarray | None = None) -> np.ndarray:
+    """max_j |A_ij| per row of a CSR matrix (0 for an empty row); ``data`` replaces
+    |A.data| (same pattern)."""
+    a = np.abs(A.data) if data is None else data
+    nonempty = np.diff(A.indptr) > 0
+    out = np.zeros(A.shape[0])
+    if a.size:
+        out[nonempty] = np.maximum.reduceat(a, A.indptr[:-1][nonempty])
+    return out
+
+
+def _equilibration_scales(A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
+    """(D_r, D_c) of :func:`_equilibrate`: 1 / the row maxima of |A|, then 1 / the column
+    maxima of |D_r A| (inf where a row or column is empty)."""
+    a = np.abs(A.data)
+    with np.errstate(divide="ignore"):
+        dr = 1.0 / _row_max(A, a)
+        a *= dr[_rows(A)]
+        dc = np.zeros(A.shape[1])
+        np.maximum.at(dc, A.indices, a)
+        return dr, 1.0 / dc
 
 
 def _equilibrate(A: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
     """(D_r A D_c, D_r, D_c): rows, then columns, scaled to unit maximum (same pattern)."""
-    dr = 1.0 / abs(A).max(axis=1).toarray().ravel()
+    dr, dc = _equilibration_scales(A)
     Ar = sp.diags(dr) @ A
-    dc = 1.0 / abs(Ar).max(axis=0).toarray().ravel()
     As = (Ar @ sp.diags(dc)).tocsr()
     As.sort_indices()
     return As, dr, dc
@@ -287,8 +312,9 @@ class BandedSolver:
 
     Direct, deterministic, no optional dependency. On the 2D and axisymmetric meshes of the
     scenes the bandwidth after RCM is a few node rows, and the dense BLAS kernels of the band
-    factorisation beat SuperLU's sparse ones by 3-4x (the swelling scene's 1625 unknowns:
-    11 ms against 36-46 ms per solve, ``verification/bench_scenes.py``). In 3D the band
+    factorisation beat SuperLU's sparse ones (the swelling scene's 1625 unknowns, bandwidth
+    125, on a quiet machine: gbsv 7.9 ms against SuperLU's 13.7 ms; the whole call, with
+    the ordering reused, scaling and the residual check, about 0.7x SuperLU's). In 3D the band
     grows like n^(2/3) and the storage like n^(5/3): beyond ``max_bytes`` of band storage
     the solve raises :class:`LinearSolveError` naming the bandwidth (use ``"superlu"`` or
     ``"pardiso"`` there), never a silent change of method.
@@ -337,18 +363,12 @@ class BandedSolver:
         A.sort_indices()
         n = A.shape[0]
         perm, inv, kl, ku = self._ordering(A)
-        rows = _rows(A)
         empty = np.diff(A.indptr) == 0
         if empty.any():
             raise LinearSolveError(f"banded solve: row {int(np.argmax(empty))} of the matrix "
                                    f"is empty (the matrix is singular)")
-        # rows, then columns, scaled to unit maximum (as _equilibrate, on the arrays)
-        a = np.abs(A.data)
-        dr = 1.0 / np.maximum.reduceat(a, A.indptr[:-1])
-        a *= dr[rows]
-        dc = np.zeros(n)
-        np.maximum.at(dc, A.indices, a)
-        dc = 1.0 / dc
+        rows = _rows(A)
+        dr, dc = _equilibration_scales(A)      # rows, then columns, to unit maximum
         data = A.data * dr[rows] * dc[A.indices]
         self.bandwidth = (kl, ku)
         need = (2 * kl + ku + 1) * n * 8
@@ -366,10 +386,7 @@ class BandedSolver:
         x[perm] = y
         x *= dc
         _set_known(x, A, b, known)
-        rb = dr * np.asarray(b, float)                       # the row-scaled residual
-        nb = float(np.linalg.norm(rb))
-        res = float(np.linalg.norm(dr * (A @ x) - rb))
-        self.relative_residual = res / nb if nb > 0 else res
+        self.relative_residual = _row_scaled_residual(A, x, b)
         if not self.relative_residual <= DIRECT_RTOL:
             raise LinearSolveError(f"banded solve lost accuracy: row-scaled relative "
                                    f"residual {self.relative_residual:.3e} > {DIRECT_RTOL:g}")

@@ -438,11 +438,6 @@ class MechanicsSolver:
                              f"model needs {need} (kg/m^3: a float, a callable of X or an "
                              f"(n_elements, n_points) array); got {sorted(self.problem.fields)}")
 
-    def rigid_motions(self) -> tuple[np.ndarray, list[str]]:
-        """The infinitesimal rigid motions at the dofs, (n_dofs, k), and their names
-        (:func:`rigid_motions`)."""
-        return rigid_motions(self.doflocs, self.problem.geometry)
-
     def free_rigid_motions(self) -> list[str]:
         """The rigid motions the Dirichlet conditions leave free (empty: all removed;
         :func:`free_rigid_motions`). With a free rigid motion the tangent is singular."""

@@ -69,6 +69,7 @@ from skfem import BilinearForm, LinearForm
 from reference import validation as check
 from reference.fem import timeint
 from reference.fem.axes import from_batch
+from reference.fem.field import constrained_rows
 from reference.fem.newton import NewtonError, NewtonResult, newton, residual_scale
 from reference.fem.spaces import check_geometry, measure_weight
 from reference.registry import Equation
@@ -533,12 +534,7 @@ class FluidStep:
         w = self.weights
         Jm = -dG if w is None else (w.a[0] / self.dt) * M - w.theta * dG
         d = P.dirichlet_dofs
-        if d.size:
-            Jm = Jm.tolil()
-            Jm[d, :] = 0.0
-            Jm[d, d] = 1.0
-            Jm = Jm.tocsr()
-        return Jm
+        return constrained_rows(Jm, d) if d.size else Jm
 
     def scale(self, u: np.ndarray) -> float:
         """A magnitude of the residual's terms, || |J| |u| || over the free rows (the
