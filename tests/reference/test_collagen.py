@@ -28,8 +28,7 @@ from reference.collagen import (
 from reference.parameters import TENDON
 from reference.tensor import rotation
 
-from ..strategies import chain_ratio, wide_deformations
-from ..strategies import rotations as wide_rotations
+from ..strategies import chain_ratio, rotations, wide_deformations
 
 NETWORK = WormLikeChainNetwork()
 PRINTED = WormLikeChainNetwork(reference_coefficient="printed")
@@ -38,24 +37,9 @@ GAMMA = TENDON.gamma
 # ---------------------------------------------------------------- strategies
 
 _perturbation = arrays(np.float64, (3, 3), elements=st.floats(-0.15, 0.15))
-_axis = arrays(np.float64, (3,), elements=st.floats(-1, 1)).filter(
-    lambda v: np.linalg.norm(v) > 0.1)
-_angle = st.floats(-math.pi, math.pi)
-
-
 def _admissible(F, axes=None, margin=0.95):
     """det F > 0.3 and r < margin L: away from collapse and from locking."""
-    if np.linalg.det(F) <= 0.3:
-        return False
-    lam2 = np.einsum("Ij,jk,Ik->I", np.eye(3) if axes is None else axes, F.T @ F,
-                     np.eye(3) if axes is None else axes)
-    r = 0.5 * math.sqrt(float(np.dot(NETWORK.cell**2, lam2)))
-    return r < margin * TENDON.L
-
-
-@st.composite
-def rotations(draw):
-    return rotation(draw(_axis), draw(_angle))
+    return np.linalg.det(F) > 0.3 and chain_ratio(F, axes) < margin
 
 
 @st.composite
@@ -339,7 +323,7 @@ def test_energy_and_stress_are_objective(F, Q):
     assert is_objective(NETWORK, F, Q)
 
 
-@given(F=wide_deformations(), Q=wide_rotations())
+@given(F=wide_deformations(), Q=rotations())
 def test_energy_and_stress_are_objective_from_compression_to_locking(F, Q):
     """Any rotation, principal stretches with r/L from 0.3 (J ~ 0.04) to 0.995."""
     assert 0.3 - 1e-9 <= chain_ratio(F) <= 0.995 + 1e-9
@@ -387,7 +371,7 @@ def test_cauchy_stress_is_symmetric(F, Q):
     assert is_symmetric(NETWORK.cauchy(F, Q))
 
 
-@given(F=wide_deformations(), Q=wide_rotations())
+@given(F=wide_deformations(), Q=rotations())
 def test_cauchy_stress_is_symmetric_from_compression_to_locking(F, Q):
     assume(chain_ratio(F, Q) < 0.999)        # F is drawn for the basis axes, Q rotates them
     assert is_symmetric(NETWORK.cauchy(F, Q))

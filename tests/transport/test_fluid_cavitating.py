@@ -118,8 +118,9 @@ def test_quadrature_stress_p2_has_no_root_near_the_field():
     """P2, n = 8: no cavitated interval [0, x*) reproduces itself with the quadrature-point
     stress (the residual jumps across every candidate; the first attempt's Newton did not
     converge there in 30 iterations, as here); with the nodal stress and lumped terms
-    the (unique) root is found, its cavitated set not an interval (x = 0.3125, 0.375
-    active by 1e-5, x = 0.4375 cavitated: the layer next to the free boundary)."""
+    the (unique) root is found by the same Newton from the same start, its cavitated set
+    not an interval (x = 0.3125, 0.375 active by 1e-5, x = 0.4375 cavitated: the layer next
+    to the free boundary), so the enumeration finds no interval for either."""
     assert _consistent_threshold_roots(2, 8, "quadrature", "consistent") == []
     case = fs.case_cavitating("1d", jump=0)
     ms, basis, prob = fs.build(case, 8, 2)
@@ -127,7 +128,7 @@ def test_quadrature_stress_p2_has_no_root_near_the_field():
         steady_state(prob, ms.u(basis.doflocs, 0.0))
     ms, basis, prob = fs.build(case, 8, 2, ms=ms, stress="nodal", reaction="lumped",
                                lumped=True)
-    res = fs.steady_by_continuation(prob, ms.u(basis.doflocs, 0.0))
+    res = steady_state(prob, ms.u(basis.doflocs, 0.0))     # the same solver as above
     assert res.converged
 
 

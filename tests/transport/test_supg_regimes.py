@@ -139,6 +139,7 @@ def test_doubled_tau_is_invisible_to_the_order_study(name):
     assert good.passed and wrong.passed, wrong.table()
     ratio = wrong.finest_error("L2") / good.finest_error("L2")
     assert 0.9 < ratio < 2.5, ratio
+    assert abs(ratio - 1.0) > 0.01, ratio      # the wrong tau is applied: the error moves
 
 
 # --------------------------------------------------------------------------- options
