@@ -27,6 +27,7 @@ import sympy as sp
 from reference.fem.spaces import interval_mesh, scalar_basis
 from reference.transport import solute as so
 from verification.convergence import save_figure_atomic, write_json_atomic
+from verification.fipy_crosscheck import FIPY_SOLVER
 from verification.provenance import provenance
 
 T_END = 0.5
@@ -59,9 +60,8 @@ def run_ours(n: int, D: float, *, order: int, tau: str, scheme: str, exact, forc
 
 def run_fipy(n: int, D: float, *, scheme: str, exact, forcing):
     import fipy
-    from fipy.solvers.scipy import LinearLUSolver
 
-    from verification.fipy_crosscheck import _convection
+    from verification.fipy_crosscheck import _convection, _solver
 
     mesh = fipy.Grid1D(nx=n, dx=1.0 / n)
     xc = np.asarray(mesh.cellCenters[0])
@@ -72,8 +72,7 @@ def run_fipy(n: int, D: float, *, scheme: str, exact, forcing):
     f = fipy.CellVariable(mesh=mesh, value=0.0)
     eq = (fipy.TransientTerm() + _convection(fipy, scheme, A)
           == fipy.DiffusionTerm(coeff=D) - fipy.ImplicitSourceTerm(coeff=K) + f)
-    solver = LinearLUSolver(tolerance=FIPY_SOLVER["tolerance"],
-                            iterations=FIPY_SOLVER["iterations"])
+    solver = _solver()
     dt = T_END / n
     for i in range(1, n + 1):
         t = i * dt
@@ -102,8 +101,6 @@ def methods():
     return ours, fipy
 
 
-FIPY_SOLVER = {"class": "fipy.solvers.scipy.LinearLUSolver", "tolerance": 1e-14,
-               "iterations": 10}
 
 
 def bench_levels(quick: bool) -> tuple[int, ...]:

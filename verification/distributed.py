@@ -62,34 +62,48 @@ def client_for(scheduler: str | None, workers: int | None):
             yield client
 
 
+def map_tasks(fn, jobs: list[tuple], *, scheduler: str | None = None,
+              workers: int | None = None, keys: list[str] | None = None,
+              done=None) -> tuple[list, dict]:
+    """``[fn(*job) for job in jobs]``, serially here or as dask tasks (:func:`client_for`);
+    ``done(i, result)`` is called as each job completes (in order when serial, as they
+    finish on a cluster). Returns the results in the order of ``jobs`` and where they ran
+    ({"scheduler", "workers"}). ``keys``: the tasks' names on the cluster."""
+    results: dict[int, object] = {}
+    with client_for(scheduler, workers) as client:
+        if client is None:
+            for i, job in enumerate(jobs):
+                results[i] = fn(*job)
+                if done:
+                    done(i, results[i])
+            where = {"scheduler": None, "workers": 1}
+        else:
+            from distributed import as_completed
+
+            futures = {client.submit(fn, *job, pure=False,
+                                     **({"key": keys[i]} if keys else {})): i
+                       for i, job in enumerate(jobs)}
+            for fut in as_completed(futures):
+                i = futures[fut]
+                results[i] = fut.result()
+                if done:
+                    done(i, results[i])
+            where = {"scheduler": scheduler or "local",
+                     "workers": len(client.scheduler_info()["workers"])}
+    return [results[i] for i in range(len(jobs))], where
+
+
 def run_studies(names: Iterable[str], quick: bool, *, scheduler: str | None = None,
                 workers: int | None = None, progress=None) -> dict:
     """Run the studies (module docstring); returns {"studies": [records], "passed",
     "execution": {...}}. ``progress(name, record)`` is called as each completes."""
     names = list(names)
     t0 = time.perf_counter()
-    records: dict[str, dict] = {}
-    with client_for(scheduler, workers) as client:
-        if client is None:
-            for n in names:
-                records[n] = run_one_study(n, quick)
-                if progress:
-                    progress(n, records[n])
-            where = {"scheduler": None, "workers": 1}
-        else:
-            from distributed import as_completed
-
-            futures = {client.submit(run_one_study, n, quick, key=f"study-{n}-{quick}",
-                                     pure=False): n for n in names}
-            for fut in as_completed(futures):
-                n = futures[fut]
-                records[n] = fut.result()
-                if progress:
-                    progress(n, records[n])
-            info = client.scheduler_info()
-            where = {"scheduler": scheduler or "local", "workers": len(info["workers"])}
-    return {"studies": [records[n] for n in names],
-            "passed": all(r["passed"] for r in records.values()),
+    records, where = map_tasks(
+        run_one_study, [(n, quick) for n in names], scheduler=scheduler, workers=workers,
+        keys=[f"study-{n}-{quick}" for n in names],
+        done=(lambda i, rec: progress(names[i], rec)) if progress else None)
+    return {"studies": records, "passed": all(r["passed"] for r in records),
             "execution": {**where, "wall_s": time.perf_counter() - t0}}
 
 

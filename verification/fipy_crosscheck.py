@@ -77,7 +77,9 @@ FIPY_SOLVER = {"class": "fipy.solvers.scipy.LinearLUSolver", "tolerance": 1e-14,
 SWEEPS = {"change_below": 1e-10, "max_sweeps": 50}   # FiPy's Newton sweeps (transient-mm)
 
 
-def _solver(fipy):
+def _solver(fipy=None):
+    """FiPy's direct solver as :data:`FIPY_SOLVER` records it (every FiPy cross-check and
+    benchmark uses this one)."""
     from fipy.solvers.scipy import LinearLUSolver
 
     return LinearLUSolver(tolerance=FIPY_SOLVER["tolerance"],

@@ -43,6 +43,7 @@ from reference.transport.fluid import (
     fluid_stress_law,
     steady_state,
 )
+from verification.fipy_crosscheck import FIPY_SOLVER, _solver
 from verification.provenance import provenance
 
 FS = 3.0
@@ -60,7 +61,6 @@ def _stretch(x, L):
 
 
 SWEEP_TOL, MAX_SWEEPS = 1e-10, 200     # FiPy's Picard sweeps: change (kg/m^3), cap
-LU_TOLERANCE, LU_ITERATIONS = 1e-14, 10
 NEWTON_RTOL = 1e-12                     # ours: steady_state's relative tolerance
 
 
@@ -80,9 +80,7 @@ def fluid_settings(quick: bool = True) -> dict:
             "D": "Gamma = D^f lambda^2 kappa^f rho0_ini / rho^2 (m^2/s, of x and rho)",
             "fipy": {"grid": "Grid1D, cell-centred", "cells": levels,
                      "diffusion": "DiffusionTerm(Gamma(rho.faceValue)), arithmetic face "
-                                  "average", "linear_solver": {
-                         "class": "fipy.solvers.scipy.LinearLUSolver",
-                         "tolerance": LU_TOLERANCE, "iterations": LU_ITERATIONS},
+                                  "average", "linear_solver": dict(FIPY_SOLVER),
                      "sweeps": {"kind": "Picard", "change_below": SWEEP_TOL,
                                 "max_sweeps": MAX_SWEEPS}},
             "ours": {"element": "P1 Lagrange (1D)", "levels": levels,
@@ -96,7 +94,6 @@ def fipy_fluid(n: int, *, sweep_tol: float = SWEEP_TOL, max_sweeps: int = MAX_SW
 
     ``drop_stretch`` (a negative control) omits lambda^2 from the mobility."""
     import fipy
-    from fipy.solvers.scipy import LinearLUSolver
 
     d = _data()
     L = d["L"]
@@ -110,7 +107,7 @@ def fipy_fluid(n: int, *, sweep_tol: float = SWEEP_TOL, max_sweeps: int = MAX_SW
     Gamma = d["D_f"] * lam_f**2 * d["kappa_f"] * d["rho_ini"] / rho.faceValue**2
     eq = (fipy.DiffusionTerm(coeff=Gamma) + fipy.ImplicitSourceTerm(coeff=-d["k_f"])
           + fipy.CellVariable(mesh=mesh, value=d["k_f"] * d["rho_ini"] / J_c) == 0)
-    solver = LinearLUSolver(tolerance=LU_TOLERANCE, iterations=LU_ITERATIONS)
+    solver = _solver()
     for k in range(1, max_sweeps + 1):
         old = np.array(rho.value)
         eq.sweep(var=rho, solver=solver)

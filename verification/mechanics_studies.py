@@ -558,25 +558,35 @@ def run_locking(quick: bool = True) -> StudyResult:
                                                **LOCKING_SOLVE)
             dofs = solver.n_dofs
         lv.append(Level(h=1.0 / n, dt=None, dofs=dofs, errors=err, wall_s=wall))
+    return _isochoric_result("mech-locking", lv, ns, model, case, "fbar",
+                             notes="F-bar Q1 at kappa_f/kappa^c = 1e9 on the isochoric MMS",
+                             parameters={"ratio": ratio, "kappa_c": kc, "kappa_f": ratio * kc,
+                                         "table_ratios": list(LOCKING_RATIOS)},
+                             discretisation={"table_mesh": n_table,
+                                             "table_formulations": ["plain", "fbar"]})
+
+
+def _isochoric_result(study: str, lv, ns, model, case, formulation: str, *, notes: str,
+                      parameters: dict, discretisation: dict | None = None) -> StudyResult:
+    """The StudyResult of a 3D Q1 study on the isochoric MMS of :func:`locking_case` solved
+    with ``LOCKING_SOLVE`` (mech-locking, mech-3d-q1-paper-kappa): orders L2 2 and H1 1,
+    caps from the interpolant on the finest level, the shared provenance record."""
     solver = {**SOLVER_SETTINGS, **{k: v for k, v in LOCKING_SOLVE.items()
                                     if k != "boundary"}}
-    return StudyResult(study="mech-locking", equation="linearmombalance", levels=lv,
+    return StudyResult(study=study, equation="linearmombalance", levels=lv,
                        expected_order={"L2": 2.0, "H1": 1.0},
                        tolerance={"L2": ORDER_TOL, "H1": ORDER_TOL},
                        finest_cap={k: CAP_FACTOR * v for k, v in
                                    interpolation_errors("3d", 1, max(ns), case).items()},
-                       notes="F-bar Q1 at kappa_f/kappa^c = 1e9 on the isochoric MMS",
+                       notes=notes,
                        provenance=study_provenance(
-                           parameters={"material": _material(model), "ratio": ratio,
-                                       "kappa_c": kc, "kappa_f": ratio * kc,
-                                       "table_ratios": list(LOCKING_RATIOS),
+                           parameters={"material": _material(model), **parameters,
                                        "fields": _fields_record(case),
                                        "case": getattr(case, "record", {}),
                                        "units": "SI: u m, stresses Pa, concentrations "
                                                 "kg/m^3"},
                            discretisation=_discretisation(
-                               "3d", 1, "fbar", ns, table_mesh=n_table,
-                               table_formulations=["plain", "fbar"],
+                               "3d", 1, formulation, ns, **(discretisation or {}),
                                boundary="exact u on the bottom face, the exact traction "
                                         "P N on the other five",
                                time=f"static, {LOCKING_SOLVE['n_steps']} load steps"),
@@ -614,30 +624,12 @@ def run_paper_kappa(quick: bool = True, formulation: str = "fbar",
         err, solver, sol, wall = solve_mms("3d", 1, "upper", n, model=model, case=case,
                                            formulation=formulation, **LOCKING_SOLVE)
         lv.append(Level(h=1.0 / n, dt=None, dofs=solver.n_dofs, errors=err, wall_s=wall))
-    settings = {**SOLVER_SETTINGS, **{k: v for k, v in LOCKING_SOLVE.items()
-                                      if k != "boundary"}}
-    return StudyResult(study="mech-3d-q1-paper-kappa", equation="linearmombalance",
-                       levels=lv, expected_order={"L2": 2.0, "H1": 1.0},
-                       tolerance={"L2": ORDER_TOL, "H1": ORDER_TOL},
-                       finest_cap={k: CAP_FACTOR * v for k, v in
-                                   interpolation_errors("3d", 1, max(ns), case).items()},
-                       notes=f"{formulation} Q1 at the paper's kappa_f = {TENDON.kappa_f:g} Pa "
-                             f"(kappa_f / kappa^c = {TENDON.kappa_f / kc:.2g}) on the "
-                             f"isochoric MMS of mech-locking",
-                       provenance=study_provenance(
-                           parameters={"material": _material(model), "kappa_c": kc,
-                                       "kappa_f": TENDON.kappa_f,
-                                       "fields": _fields_record(case),
-                                       "case": getattr(case, "record", {}),
-                                       "units": "SI: u m, stresses Pa, concentrations "
-                                                "kg/m^3"},
-                           discretisation=_discretisation(
-                               "3d", 1, formulation, ns,
-                               boundary="exact u on the bottom face, the exact traction "
-                                        "P N on the other five",
-                               time=f"static, {LOCKING_SOLVE['n_steps']} load steps"),
-                           solver=settings),
-                       units=study_units("3d", {"": "m"}, lv[0].errors))
+    return _isochoric_result(
+        "mech-3d-q1-paper-kappa", lv, ns, model, case, formulation,
+        notes=f"{formulation} Q1 at the paper's kappa_f = {TENDON.kappa_f:g} Pa "
+              f"(kappa_f / kappa^c = {TENDON.kappa_f / kc:.2g}) on the isochoric MMS of "
+              f"mech-locking",
+        parameters={"kappa_c": kc, "kappa_f": TENDON.kappa_f})
 
 
 register_study("mech-3d-q1-paper-kappa", "linearmombalance",

@@ -130,28 +130,42 @@ def test_residual_is_objective_under_superposed_rotation(fluid, order):
     assert _objectivity_error(WLCCollagen(), fluid, order) < 1e-12   # rounding of O(1) sums
 
 
+def _rounding_bound(s, amplitude, seed) -> float:
+    """What rounding allows of :func:`_objectivity_error`: the rotated coordinates carry
+    eps |x| of rounding, which the internal force passes on through its tangent, relative
+    eps ||K||_max ||x||_max / ||f||_max (near the chains' locking the WLC tangent is 1e3 times
+    the stress: measured errors 2-17 times this), times 1000 for the sums over an element's
+    27 nodes and 27 points."""
+    X = s.doflocs.T
+    x = X + amplitude * np.random.default_rng(seed).standard_normal(X.shape)
+    u = (x - X).ravel()
+    cond = abs(s.stiffness(u)).max() * np.abs(x).max() / np.abs(s.internal_force(u)).max()
+    return 1e3 * np.finfo(float).eps * cond
+
+
 @settings(max_examples=12, deadline=None)
 @given(Q=rotations(), amplitude=st.floats(1e-3, 0.08), seed=st.integers(0, 2**32 - 1),
        case=st.sampled_from([("upper", 1, "fbar"), ("lower", 1, "fbar"), ("upper", 2, "plain"),
                              ("upper", 2, "fbar")]))
 def test_residual_is_objective_for_any_rotation_and_state(Q, amplitude, seed, case):
     """R(Q x) = Q R(x) for any rotation in SO(3) and random nodal displacements up to 8 % of
-    the mesh size per component (every sample seeded by hypothesis' draw): rounding of O(1)
-    sums, 1e-12 of max |R| (the control below fails by > 1e-2)."""
+    the mesh size per component (every sample seeded by hypothesis' draw), to what rounding
+    allows (:func:`_rounding_bound`: 2e-12 to 5e-10 of max |R| at the states tried; the
+    controls below fail it by > 1e-2)."""
     s = _wlc_solver(*case)
     try:
         err = _objectivity_error(None, None, solver=s, Q=Q, amplitude=amplitude, seed=seed)
     except ValueError as exc:                  # a random state may invert or lock an element
         assume(not any(w in str(exc) for w in ("locking", "inverted", "det F")))
         raise
-    assert err < 1e-12
+    assert err < _rounding_bound(s, amplitude, seed)
 
 
 def test_objectivity_negative_control_linear_in_F():
     assert _objectivity_error(NonObjective(), "none") > 1e-2
     s = _objectivity_solver(NonObjective(), "none")
     assert _objectivity_error(None, None, solver=s, Q=rotation(np.array([1.0, 0, 0]), 2.5),
-                              amplitude=0.05, seed=3) > 1e-2
+                              amplitude=0.05, seed=3) > 1e-2 > _rounding_bound(s, 0.05, 3)
 
 
 # ----------------------------------------------------------------------- Newton

@@ -242,7 +242,7 @@ def run_catalogue(only: Iterable[str] | None = None, *, quick: bool = False,
     """Run the catalogue (or the mutants ``only``); the JSON record of ``--json``.
     ``studies_only``: each mutant against the quick forms of its studies alone.
     ``scheduler`` / ``workers``: each mutant a task on dask.distributed
-    (``verification.distributed.client_for``); every mutant still runs its tests and
+    (``verification.distributed.map_tasks``); every mutant still runs its tests and
     studies in fresh subprocesses, so the records are those of a serial run."""
     if quick and studies_only:
         raise ValueError("quick (tests only) and studies_only exclude each other")
@@ -257,27 +257,18 @@ def run_catalogue(only: Iterable[str] | None = None, *, quick: bool = False,
     root = repository_root()
     all_studies = [] if quick else study_names()
     t0 = time.perf_counter()
-    from verification.distributed import client_for
+    from verification.distributed import map_tasks
 
-    args = (all_studies, quick, str(root), test_timeout, studies_only)
-    by = {}
-    with client_for(scheduler, workers) as client:
-        if client is None:
-            for i, name in enumerate(names, 1):
-                by[name] = mutant_record(table[name], all_studies, quick=quick, root=root,
-                                         test_timeout=test_timeout, studies_only=studies_only)
-                if progress:
-                    progress(format_row(by[name], f"[{i}/{len(names)}] "))
-        else:
-            from distributed import as_completed
+    finished = []
 
-            futures = {client.submit(record_by_name, n, *args, key=f"mutant-{n}",
-                                     pure=False): n for n in names}
-            for i, fut in enumerate(as_completed(futures), 1):
-                by[futures[fut]] = fut.result()
-                if progress:
-                    progress(format_row(by[futures[fut]], f"[{i}/{len(names)}] "))
-    records = [by[n] for n in names]
+    def done(i, rec):
+        finished.append(i)
+        if progress:
+            progress(format_row(rec, f"[{len(finished)}/{len(names)}] "))
+    records, _ = map_tasks(record_by_name,
+                           [(n, all_studies, quick, str(root), test_timeout, studies_only)
+                            for n in names], scheduler=scheduler, workers=workers,
+                           keys=[f"mutant-{n}" for n in names], done=done)
     if not only:
         records += equivalent_records()
     return {"mutants": records, "score": score(records), "wall_s": time.perf_counter() - t0,

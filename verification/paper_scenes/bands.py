@@ -86,9 +86,9 @@ def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False,
                 scheduler: str | None = None, workers: int | None = None) -> dict:
     """Bands of every scalar headline of ``base_summary`` (the run of ``scene`` itself).
     ``scheduler`` / ``workers``: the two levels as tasks on dask.distributed
-    (``verification.distributed.client_for``: "local" or an address), else one after
+    (``verification.distributed.map_tasks``: "local" or an address), else one after
     the other here; the levels are the same runs either way."""
-    from verification.distributed import client_for
+    from verification.distributed import map_tasks
 
     refine = refinement(scene)
     if not refine or "headline" not in base_summary:
@@ -103,11 +103,9 @@ def convergence(scene, out_dir, base_summary: dict, *, progress: bool = False,
             over[f"mesh.{k}"] = n
             counts[k].append(n)
         jobs.append((str(scene.path), scene.quick, over, str(Path(out_dir) / "levels" / tag)))
-    with client_for(scheduler, workers) as client:
-        if client is None:
-            raw = [run_level(*job, progress=progress) for job in jobs]
-        else:
-            raw = client.gather([client.submit(run_level, *job, pure=False) for job in jobs])
+    here = scheduler is None and workers is None          # progress bars only in this process
+    raw, _ = map_tasks(run_level, [job + (progress and here,) for job in jobs],
+                       scheduler=scheduler, workers=workers)
     heads = [flat_scalars(h) for h in raw]
     base = flat_scalars(base_summary["headline"])
     for k in refine:
