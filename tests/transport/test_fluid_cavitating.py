@@ -154,15 +154,21 @@ def test_quadrature_stress_spurious_root_at_n32():
     ("quadrature", "lumped", 2)])
 def test_option_jacobian_matches_finite_differences(stress, reaction, order):
     """Away from the kink (the compressive 1D field, rho > rho0_ini) the Jacobian of each
-    option is the derivative of its residual; negative control: h' dropped from the
-    Jacobian (what the nodal stress adds) fails the check."""
+    option is the derivative of its residual; negative control: the law's derivative that
+    only the Jacobian uses dropped (nodal stress: the residual interpolates h(rho_a), its
+    Jacobian needs h'; quadrature stress: the residual's h'(rho) GRAD rho, its Jacobian
+    h''), the residual itself unchanged, fails the check."""
     ms, basis, prob = fs.build(fs.case_1d(), 4, order, stress=stress, reaction=reaction)
     u = ms.u(basis.doflocs, 0.0) * (1 + 0.02 * np.sin(7 * basis.doflocs[0]))
     step = prob.step(u * 0.99, dt=0.1, t_new=0.3, scheme="be")
     # relative FD error of a smooth residual with eps = 1e-6: ~1e-9
     assert _fd_error(step, u) < 1e-7
     law = prob.law
-    prob.law = FluidStressLaw(law.h, lambda r: 0.0 * np.asarray(r), law.d2h, "no-dh")
+    r0 = step.residual(u)
+    zero = lambda r: 0.0 * np.asarray(r)                                    # noqa: E731
+    prob.law = (FluidStressLaw(law.h, zero, law.d2h, "no-dh") if stress == "nodal" else
+                FluidStressLaw(law.h, law.dh, zero, "no-d2h"))
+    assert np.array_equal(step.residual(u), r0)          # only the Jacobian is wrong
     assert _fd_error(step, u) > 1e-3
 
 
