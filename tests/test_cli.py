@@ -13,6 +13,8 @@ from reference import __version__
 from reference.cli import EXIT_FAILED, EXIT_OK, EXIT_RUNTIME, EXIT_USAGE, main
 from verification.convergence import STUDIES, Level, Study, StudyResult, load_studies
 
+from .synthetic import synthetic_study
+
 
 def test_equations_lists_labels(capsys):
     assert main(["equations"]) == 0
@@ -65,10 +67,8 @@ H = (0.5, 0.25, 0.125)
 
 
 def _result(name: str, expected: float) -> StudyResult:
-    levels = [Level(h=h, dt=None, dofs=int(4 / h), errors={"L2": h**2}, wall_s=0.0) for h in H]
-    return StudyResult(study=name, equation="test", levels=levels,
-                       expected_order={"L2": expected}, tolerance={"L2": 0.1},
-                       finest_cap={"L2": 1.0})
+    return synthetic_study(H, lambda h: {"L2": h**2}, {"L2": expected}, {"L2": 0.1},
+                           {"L2": 1.0}, name=name, equation="test")
 
 
 @pytest.fixture

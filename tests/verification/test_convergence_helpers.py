@@ -7,8 +7,6 @@ import numpy as np
 import pytest
 
 from verification.convergence import (
-    Level,
-    StudyResult,
     fitted_order,
     gci,
     gci_asymptotic_ratio,
@@ -16,6 +14,8 @@ from verification.convergence import (
     order_from_three,
     richardson,
 )
+
+from ..synthetic import synthetic_study
 
 
 def test_known_gci_fixture():
@@ -56,10 +56,8 @@ def test_fit_uses_only_finest_three_levels():
 
 
 def _result(p_true, p_expected, cap=math.inf):
-    h = 0.5 ** np.arange(1, 6)
-    levels = [Level(float(x), None, 10, {"L2": float(x**p_true)}, 0.0) for x in h]
-    return StudyResult("synthetic", "none", levels, {"L2": p_expected}, {"L2": 0.1},
-                       {"L2": cap})
+    return synthetic_study(0.5 ** np.arange(1, 6), lambda x: {"L2": float(x**p_true)},
+                           {"L2": p_expected}, {"L2": 0.1}, {"L2": cap}, dofs=lambda x: 10)
 
 
 def test_study_result_passes_and_fails():

@@ -16,7 +16,9 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 
 from verification import fipy_crosscheck as fc  # noqa: E402
-from verification.convergence import Level, StudyResult, study_units  # noqa: E402
+from verification.convergence import StudyResult, study_units  # noqa: E402
+
+from ..synthetic import synthetic_study  # noqa: E402
 
 PLACEHOLDERS = ("the field's units", "the study's length unit", "units not recorded",
                 "unit not recorded")
@@ -25,18 +27,16 @@ PLACEHOLDERS = ("the field's units", "the study's length unit", "units not recor
 def fake_study(n_levels: int = 7, units: bool = True, fail: bool = False) -> StudyResult:
     """Seven levels, three norms (two with the same expected slope and nearly the same
     errors, whose labels would collide), one of them not asserted."""
-    h = 0.5 ** np.arange(2, 2 + n_levels)
-    levels = [Level(h=float(x), dt=None, dofs=int(4 / x), errors={
-        "L2": 0.3 * x**2 * (1 + 0.05 * np.sin(9 * x)), "H1": 0.5 * x, "SUPG": 0.47 * x},
-        wall_s=0.01) for x in h]
     expected = {"L2": 2.0, "H1": 1.0, "SUPG": 1.0}
     if fail:
         expected["L2"] = 3.0
-    return StudyResult("fake-1d-p1", "stabilizedmassbal", levels, expected,
-                       {"L2": 0.2, "H1": 0.2, "SUPG": 0.2},
-                       {"L2": 1e-3, "H1": 0.1, "SUPG": 0.1},
-                       units=study_units("1d", {"": "kg/m^3"}, ["L2", "H1", "SUPG"])
-                       if units else {})
+    return synthetic_study(
+        0.5 ** np.arange(2, 2 + n_levels),
+        lambda x: {"L2": 0.3 * x**2 * (1 + 0.05 * np.sin(9 * x)), "H1": 0.5 * x,
+                   "SUPG": 0.47 * x},
+        expected, {"L2": 0.2, "H1": 0.2, "SUPG": 0.2}, {"L2": 1e-3, "H1": 0.1, "SUPG": 0.1},
+        name="fake-1d-p1", equation="stabilizedmassbal", wall_s=0.01,
+        units=study_units("1d", {"": "kg/m^3"}, ["L2", "H1", "SUPG"]) if units else {})
 
 
 @pytest.fixture

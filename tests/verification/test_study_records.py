@@ -12,7 +12,9 @@ import types
 import numpy as np
 import pytest
 
-from verification.convergence import Level, StudyResult, load_studies, study_provenance
+from verification.convergence import StudyResult, load_studies, study_provenance
+
+from ..synthetic import synthetic_study
 
 FAST = ("solute-1d-p1-advective", "solute-1d-time-be", "fluid-1d-p1-space",
         "fluid-1d-time-be", "collagen-time-bdf2", "mech-axi-q2-upper",
@@ -75,14 +77,13 @@ def test_every_study_records_parameters_discretisation_and_solver(studies, name)
 
 
 def _synthetic(**changes) -> StudyResult:
-    h = [0.5, 0.25, 0.125]
-    levels = [Level(h=x, dt=None, dofs=10, errors={"L2": x**2}, wall_s=0.0) for x in h]
     prov = {"parameters": {"D": 1.0},
             "discretisation": {"geometry": "1d", "order": 1, "levels": [2, 4, 8]},
             "solver": {"newton_rtol": 1e-12}}
     prov.update(changes)
-    return StudyResult("synthetic", "none", levels, {"L2": 2.0}, {"L2": 0.2}, {},
-                       provenance=prov, units={"h": "m", "L2": "kg/m^3 · m^(1/2)"})
+    return synthetic_study([0.5, 0.25, 0.125], lambda x: {"L2": x**2}, {"L2": 2.0},
+                           {"L2": 0.2}, dofs=lambda x: 10, provenance=prov,
+                           units={"h": "m", "L2": "kg/m^3 · m^(1/2)"})
 
 
 @pytest.mark.parametrize("change,gap", [
