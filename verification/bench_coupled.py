@@ -27,7 +27,9 @@ pointwise fixed-stress law, the plain undrained split with Anderson, and the dra
 size and against D^f (what it takes to see 0.977). ``--size large`` times one monolithic
 Newton iteration of the coupled problem against one iteration of the mechanics Newton of
 ``verification.bench_mechanics`` on the 3D cylinder of 3840 hexahedra (13,167 displacement
-dofs), interleaved, at the state after one coupled step (pardiso if installed).
+dofs), interleaved, at the state after one coupled step, with the block-preconditioned
+solver of ``reference.coupling.blocksolve`` (PARDISO's factorizations if installed), and
+for comparison the direct solve of the whole coupled Jacobian.
 ``--cavitation`` keeps the ``(cavitation)`` switch on (the paper's model).
 ``--json PATH`` writes ``{"cases": [...], "provenance": {...}}``.
 
@@ -212,14 +214,31 @@ def bench_large(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 3,
     (residual + tangent + linear solve each; interleaved rounds, medians). The coupled
     state: one accelerated step 0 -> 0.1 s from rest (cavitation off), then the
     Jacobian at the start of the next step. Also the per-step set-up of the coupled
-    solvers (``residual_scales``, ``round_off_floor`` from the Jacobian)."""
+    solvers (``residual_scales``, ``round_off_floor`` from the Jacobian).
+
+    The coupled iteration is timed on the path a user of ``linear_solver`` gets:
+    ``"block"`` (default; ``reference.coupling.blocksolve.BlockSolver`` with PARDISO's
+    factorizations if installed, else SuperLU's): the Jacobian with its fixed-stress
+    coupling (``fixed_stress_out``), and the solve with the blocks factorized for this
+    Jacobian (``c_solve``: every iteration refactorizes, as the mechanics iteration does;
+    ``fgmres_iterations``); for comparison the direct solve of the whole Jacobian by the
+    base solver (``c_solve_direct``, the previous path, PARDISO's LU) and the ratio with
+    it (``ratio_direct``). ``monolithic_step``: the monolithic step 0.1 -> 0.2 s from the
+    state with the factors kept across the step's Newton iterations (``reuse=True``, the
+    default of ``linear_solver="block"``): per block solve its FGMRES iterations, whether
+    the kept factors served it, and its wall time, with the mean solve per Newton step
+    and the ratio with it (``ratio_step_mean``).
+    Another ``linear_solver`` (a registry name) times that solver on the whole Jacobian."""
+    from reference.coupling.blocksolve import BlockSolver
     from reference.coupling.solvers import CoupledNorm, round_off_floor
     from reference.fem.linsolve import get_linear_solver, pardiso_available
     from reference.mechanics.solver import MechanicsSolver
     from reference.fem.meshes import cylinder_mesh
     from verification.bench_mechanics import _problem, _state
 
-    linear_solver = linear_solver or ("pardiso" if pardiso_available() else "superlu")
+    base = "pardiso" if pardiso_available() else "superlu"
+    linear_solver = linear_solver or "block"
+    block = linear_solver == "block"
     mesh = cylinder_mesh(n_radial=n_radial, n_axial=n_axial)
     ms = MechanicsSolver(_problem(mesh, "3d", 1))
     u = _state(ms, "3d")
@@ -229,17 +248,20 @@ def bench_large(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 3,
     x0 = pb.initial_state(rho0_f=500.0)
     ctx1 = StepContext(t=0.1, dt=0.1, scheme="be", step=1, history=(x0,))
     t0 = time.perf_counter()
-    # the state's preparation uses SuperLU: Pardiso's perturbed pivots on the transport
-    # block's bath rows (zero diagonal) fail its accuracy check in 3D (row-scaled residual
-    # 5.8e-7); the timed iteration below uses ``linear_solver``
+    # the state's preparation uses SuperLU (as before PARDISO's iparm fix, so that the
+    # state is the one of the earlier records); the timed iteration uses ``linear_solver``
     step = solve_step("accelerated", pb, x0.copy(), ctx1, linear_solver="superlu")
     step_s = time.perf_counter() - t0
     x = step.x
     ctx = StepContext(t=0.2, dt=0.1, scheme="be", step=1, history=(x,))
-    msolve, csolve = get_linear_solver(linear_solver), get_linear_solver(linear_solver)
+    msolve = get_linear_solver(base)
+    csolve = (BlockSolver(pb, base=base, reuse=False) if block
+              else get_linear_solver(linear_solver))
+    direct = get_linear_solver(base)
     names = ("m_residual", "m_tangent", "m_solve", "c_residual", "c_jacobian", "c_solve",
-             "c_residual_scales", "c_round_off_floor")
+             "c_solve_direct", "c_residual_scales", "c_round_off_floor")
     times: dict[str, list[float]] = {k: [] for k in names}
+    its: list[int] = []
 
     def timed(key, fn):
         t = time.perf_counter()
@@ -251,41 +273,107 @@ def bench_large(*, n_radial: int = 8, n_axial: int = 20, repeats: int = 3,
         K = timed("m_tangent", lambda: ms.jacobian(u))
         timed("m_solve", lambda: msolve(K, -R))
         Rc = timed("c_residual", lambda: pb.residual(x, ctx))
-        Kc = timed("c_jacobian", lambda: pb.jacobian(x, ctx))
+        fs: dict = {}
+        Kc = timed("c_jacobian", lambda: pb.jacobian(x, ctx, fixed_stress_out=fs)
+                   if block else pb.jacobian(x, ctx))
         r = -np.concatenate([Rc[n] for n in pb.names])
-        dx = timed("c_solve", lambda: csolve(Kc, r))
+        dx = timed("c_solve", lambda: csolve(Kc, r, fixed_stress=fs.get("C"))
+                   if block else csolve(Kc, r))
+        if block:
+            its.append(csolve.iterations)
+        dd = timed("c_solve_direct", lambda: direct(Kc, r))
         sc = timed("c_residual_scales", lambda: pb.residual_scales(x, ctx))
         timed("c_round_off_floor", lambda: round_off_floor(pb, x, ctx, CoupledNorm(pb, sc), Kc))
     med = {k: float(np.median(v)) for k, v in times.items()}
     mech = med["m_residual"] + med["m_tangent"] + med["m_solve"]
     coup = med["c_residual"] + med["c_jacobian"] + med["c_solve"]
-    return {"mesh": f"cylinder_mesh(n_radial={n_radial}, n_axial={n_axial})",
-            "n_elements": int(mesh.t.shape[1]), "mechanics_dofs": int(ms.n_dofs),
-            "coupled_unknowns": int(pb.layout.size), "nnz_mechanics": int(K.nnz),
-            "nnz_coupled": int(Kc.nnz), "linear_solver": linear_solver,
-            "median_s": med, "mechanics_iteration_s": mech, "coupled_iteration_s": coup,
-            "ratio": coup / mech, "repeats": repeats,
-            "coupled_relative_residual": float(np.linalg.norm(Kc @ dx - r) / np.linalg.norm(r)),
-            "first_step": {"solver": "accelerated", "passes": step.iterations,
-                           "converged": step.converged, "wall_s": step_s}}
+    coup_direct = med["c_residual"] + med["c_jacobian"] + med["c_solve_direct"]
+    out = {"mesh": f"cylinder_mesh(n_radial={n_radial}, n_axial={n_axial})",
+           "n_elements": int(mesh.t.shape[1]), "mechanics_dofs": int(ms.n_dofs),
+           "coupled_unknowns": int(pb.layout.size), "nnz_mechanics": int(K.nnz),
+           "nnz_coupled": int(Kc.nnz), "linear_solver": linear_solver, "base_solver": base,
+           "median_s": med, "mechanics_iteration_s": mech, "coupled_iteration_s": coup,
+           "ratio": coup / mech, "coupled_iteration_direct_s": coup_direct,
+           "ratio_direct": coup_direct / mech, "repeats": repeats,
+           "fgmres_iterations": its,
+           "coupled_relative_residual": float(np.linalg.norm(Kc @ dx - r) / np.linalg.norm(r)),
+           "direct_to_block_max_difference": {
+               b: float(np.abs(v - pb.layout.split(dd)[b]).max()
+                        / max(np.abs(pb.layout.split(dd)[b]).max(), 1e-300))
+               for b, v in pb.layout.split(dx).items()},
+           "first_step": {"solver": "accelerated", "passes": step.iterations,
+                          "converged": step.converged, "wall_s": step_s}}
+    if block:
+        out["monolithic_step"] = _monolithic_step(pb, x, ctx, csolve)
+        ms_ = out["monolithic_step"]
+        out["ratio_step_mean"] = ((med["c_residual"] + med["c_jacobian"]
+                                   + ms_["mean_solve_s"]) / mech)
+    return out
+
+
+def _monolithic_step(pb, x, ctx, solver) -> dict:
+    """The monolithic step from x with ``solver`` (a BlockSolver, its PARDISO analyses
+    already made by the timed rounds, as in a run, where they are made once) switched to
+    ``reuse=True`` with nothing kept: every block solve's FGMRES iterations, kept factors
+    or not, wall time; Newton iterations and notes."""
+    solver.reuse = True
+    solver.forget()
+    f0 = solver.factorizations
+    calls = []
+    inner = solver.__call__
+
+    def solve(K, r, **kw):
+        t = time.perf_counter()
+        out = inner(K, r, **kw)
+        if solver.path == "block":
+            calls.append({"fgmres_iterations": solver.iterations, "kept": solver.reused,
+                          "wall_s": time.perf_counter() - t,
+                          "relative_residual": solver.relative_residual})
+        return out
+    solve.wants_fixed_stress = True
+    solve.forget = solver.forget
+    t0 = time.perf_counter()
+    rec = solve_step("monolithic", pb, x.copy(), ctx, linear_solver=solve)
+    wall = time.perf_counter() - t0
+    return {"newton_iterations": rec.iterations, "converged": rec.converged,
+            "notes": rec.notes, "wall_s": wall, "block_solves": calls,
+            "factorizations": solver.factorizations - f0,
+            "mean_solve_s": (float(np.mean([c["wall_s"] for c in calls])) if calls
+                             else float("nan"))}
 
 
 def large_text(b: dict) -> str:
     m = b["median_s"]
-    return "\n".join([
+    lines = [
         f"3D {b['mesh']}: {b['n_elements']} hexahedra, mechanics {b['mechanics_dofs']} dofs "
         f"(nnz {b['nnz_mechanics']}), coupled {b['coupled_unknowns']} unknowns (nnz "
-        f"{b['nnz_coupled']}), linear solver {b['linear_solver']}, medians of {b['repeats']} "
-        f"interleaved rounds",
+        f"{b['nnz_coupled']}), linear solver {b['linear_solver']} (factorizations and "
+        f"mechanics: {b.get('base_solver', b['linear_solver'])}), medians of "
+        f"{b['repeats']} interleaved rounds",
         f"  mechanics Newton iteration: residual {m['m_residual']:.3f} + tangent "
         f"{m['m_tangent']:.3f} + solve {m['m_solve']:.3f} = {b['mechanics_iteration_s']:.3f} s",
         f"  coupled Newton iteration:   residual {m['c_residual']:.3f} + Jacobian "
         f"{m['c_jacobian']:.3f} + solve {m['c_solve']:.3f} = {b['coupled_iteration_s']:.3f} s",
-        f"  ratio coupled / mechanics: {b['ratio']:.2f} (goal <= 1.5)",
+        f"  ratio coupled / mechanics: {b['ratio']:.2f} (goal <= 1.5)"
+        + (f"; FGMRES iterations {b['fgmres_iterations']}" if b.get("fgmres_iterations") else ""),
+        f"  the whole Jacobian by {b.get('base_solver', '')} instead: solve "
+        f"{m['c_solve_direct']:.3f}, iteration {b['coupled_iteration_direct_s']:.3f} s, "
+        f"ratio {b['ratio_direct']:.2f}",
         f"  per coupled step, once: residual_scales {m['c_residual_scales']:.3f} s, "
         f"round_off_floor (from the Jacobian) {m['c_round_off_floor']:.3f} s",
         f"  first step 0 -> 0.1 s (accelerated): {b['first_step']['passes']} passes, "
-        f"{b['first_step']['wall_s']:.1f} s"])
+        f"{b['first_step']['wall_s']:.1f} s"]
+    st = b.get("monolithic_step")
+    if st:
+        solves = ", ".join(f"{c['fgmres_iterations']} its{' (kept)' if c['kept'] else ''} "
+                           f"{c['wall_s']:.3f} s" for c in st["block_solves"])
+        lines.append(
+            f"  monolithic step 0.1 -> 0.2 s, factors kept across its Newton steps: "
+            f"{st['newton_iterations']} iterations ({'; '.join(st['notes'])}), "
+            f"{st['wall_s']:.1f} s; block solves: {solves}; {st['factorizations']} "
+            f"factorizations; mean solve {st['mean_solve_s']:.3f} s, ratio with it "
+            f"{b['ratio_step_mean']:.2f}")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> int:
@@ -303,7 +391,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     payload: dict = {}
     if args.size == "large":
-        b = bench_large()
+        b = bench_large(repeats=args.repeat)
         print(large_text(b))
         payload["large"] = b
     elif args.mesh_study:
@@ -372,6 +460,9 @@ def bench_record(args) -> dict:
     if args.size == "large":
         mesh = {"mesh": "cylinder_mesh(n_radial=8, n_axial=20): 3840 hexahedra, Q1",
                 "coupled": "constriction_problem_3d(n_radial=8, n_axial=20)"}
+        solver["large"] = {"linear_solver": "block",
+                           "factorizations": "pardiso if installed, else superlu",
+                           "compared_with": "the base solver on the whole Jacobian"}
     elif args.mesh_study:
         mesh = {"n_r": [3, 6, 12, 24], "n_z": "4 n_r", "D_f_factors": [1, 10, 100, 1000],
                 "order": 1, "formulation": "fbar"}

@@ -88,7 +88,7 @@ from reference.mechanics.kinematics import unit_cell_axes
 from reference.mechanics.solver import free_rigid_motions
 from reference.mechanics.tissue import QuadratureFields, TissueModel
 from reference.registry import Equation
-from reference.tensor import inv, transpose
+from reference.tensor import cofactor_and_det, inv, transpose
 
 NAMES = ("u", "rho0_f", "p")
 NETWORK_BULK_MODULUS = 1.947e4    # Pa, the WLC network's small-strain bulk modulus (R1)
@@ -408,8 +408,7 @@ class CoupledProblem:
         for sl in a.chunks():
             F, J, _, _, _ = self._kinematics(u, sl)
             m9 = transpose(inv(F)).reshape(F.shape[:2] + (9,))
-            mB = np.einsum("eqx,eqxm->eqm", m9, a.B(sl))
-            num.append(np.einsum("eq,eqa,eqm->eam", a.w[sl] * J, a.N[sl], mB))
+            num.append(_pair(a.w[sl] * J, a.N[sl], self._Bt(m9, sl)))
         num = np.concatenate(num)
         den = np.zeros(self.n_scalar)
         np.add.at(den, self.sdofs, np.einsum("eq,eqa->ea", a.w, a.N))
@@ -486,11 +485,19 @@ class CoupledProblem:
         phi = np.cbrt(theta / J)
         return F, J, theta, phi, phi[..., None, None] * F
 
-    def _element(self, x, ctx: StepContext, sl, want: set, jac: set, terms: dict | None = None):
+    def _element(self, x, ctx: StepContext, sl, want: set, jac: set, terms: dict | None = None,
+                 extra: dict | None = None):
         """Element residuals (e, m) of the blocks in ``want`` and element matrices
         {(row, col): (e, m, n)} of the pairs in ``jac``. ``terms`` (optional) receives,
         per block, the second of the two terms whose difference is the residual (see
-        :meth:`residual_scales`)."""
+        :meth:`residual_scales`). ``extra`` (optional, with ("p", "rho0_f") in ``jac``)
+        receives ``"fixed_stress"``: the element matrices (e, a, b) of
+        :meth:`fixed_stress_coupling` from the same pass.
+
+        Every product with dF/dU_m (B) goes through :meth:`_Bt` (B^T applied to an F-space
+        field without forming B, ``MechanicsAssembler.apply_Bt``), and every element matrix
+        sum_q f_qa g_qb is one batched matrix product over the points: the dense-B einsums
+        took half of the coupled Jacobian on the 3840-hexahedron cylinder."""
         a = self.asm
         parts = self.layout.split(x)
         N, G, w = a.N[sl], a.G[sl], a.w[sl]
@@ -501,28 +508,31 @@ class CoupledProblem:
         if self.collagen:
             c_q = self._positive(np.einsum("eqa,ea->eq", N, parts["rho0_c"][self.sdofs[sl]]),
                                  "rho0_c", sl)
-        rs_q = None
+        rs_q = rs_e = None
         if self.solute is not None:
             rs_e = parts["rho_s"][self.sdofs[sl]]
             rs_q = self._positive(np.einsum("eqa,ea->eq", N, rs_e), "rho_s", sl, strict=False)
         F, J, theta, phi, Fb = self._kinematics(parts["u"], sl)
         fields = self.quadrature_fields(rho_q, sl, c_q)
-        B = a.B(sl) if ("u" in want or any("u" in k for k in jac)) else None
         res, mats = {}, {}
-        m9 = transpose(inv(F)).reshape(F.shape[:2] + (9,))
-        mB = None if B is None else np.einsum("eqx,eqxm->eqm", m9, B)    # F^-T : dF
+        m9 = mB = None
+        if any("u" in k for k in jac):
+            cof, detF = cofactor_and_det(F)
+            m9 = (cof / detF[..., None, None]).reshape(F.shape[:2] + (9,))   # F^-T
+            mB = self._Bt(m9, sl)                                              # F^-T : dF
         Pi, dPi = ({}, {})
         if self.reactions:
             Pi, dPi = reaction_rates(self.reactions,
                                      {"J": J, "rho0_f": rho_q, "rho_s": rs_q, "rho0_c": c_q,
                                       "Fbar": Fb, "fields": fields, "model": self.model})
+        kin = (sl, F, J, theta, phi, Fb, mB, m9)
 
         if "u" in want or ("u", "u") in jac:
             S, T = element_stress_and_tangent(F, w, self.model, fields,
                                               Pm=None if a.Pm is None else a.Pm[sl],
                                               tangent=("u", "u") in jac)
             if "u" in want:
-                res["u"] = np.einsum("eqx,eqxm->em", S.reshape(S.shape[:2] + (9,)), B)
+                res["u"] = self._Bt(S.reshape(S.shape[:2] + (9,)), sl, sum_points=True)
                 body = np.zeros_like(res["u"])
                 if self.body_force is not None:
                     b0 = np.asarray(self.body_force(a.X[:, sl], ctx.t), float)
@@ -534,15 +544,13 @@ class CoupledProblem:
                 mats["u", "u"] = a.element_matrices(sl, T)
         if ("u", "rho0_f") in jac:
             Q = self.model.fluid_content_derivative(Fb, fields)
-            mats["u", "rho0_f"] = self._stress_content_block(Q, sl, F, J, theta, phi, Fb,
-                                                            B, mB, m9)
+            mats["u", "rho0_f"] = self._stress_content_block(Q, kin)
         if ("u", "rho0_c") in jac or ("p", "rho0_c") in jac:
             Qc, dph_dc = self.model.collagen_content_derivative(Fb, fields)
             if ("u", "rho0_c") in jac:
-                mats["u", "rho0_c"] = self._stress_content_block(Qc, sl, F, J, theta, phi, Fb,
-                                                                B, mB, m9)
+                mats["u", "rho0_c"] = self._stress_content_block(Qc, kin)
             if ("p", "rho0_c") in jac:
-                mats["p", "rho0_c"] = -np.einsum("eq,eqa,eqb->eab", w * dph_dc, N, N)
+                mats["p", "rho0_c"] = -_mass(w * dph_dc, N)
 
         sw = weights(ctx.scheme, ctx.step)
         hist = list(ctx.history[:len(sw.a) - 1])
@@ -572,14 +580,14 @@ class CoupledProblem:
                     terms["rho0_f"] = flux
             if ("rho0_f", "u") in jac:
                 gG = np.einsum("eqd,eqad->eqa", gp, G)
-                mats["rho0_f", "u"] = -np.einsum("eq,eqa,eqm->eam", w * DJ, gG, mB)
+                mats["rho0_f", "u"] = -_pair(w * DJ, gG, mB)
             if ("rho0_f", "rho0_f") in jac:
                 c = np.full_like(rho_q, sw.a[0] / ctx.dt)
                 if self.fluid_source is not None:
                     c = c - self.fluid_source(rho_q, a.X[:, sl], ctx.t)[1]
-                mats["rho0_f", "rho0_f"] = np.einsum("eq,eqa,eqb->eab", w * c, N, N)
+                mats["rho0_f", "rho0_f"] = _mass(w * c, N)
             if ("rho0_f", "p") in jac:
-                mats["rho0_f", "p"] = -np.einsum("eq,eqad,eqbd->eab", w * DJ, G, G)
+                mats["rho0_f", "p"] = -_stiffness(w * DJ, G)
 
         need_p = "p" in want or any(k[0] == "p" for k in jac)
         if need_p:
@@ -590,14 +598,17 @@ class CoupledProblem:
                 if terms is not None:
                     terms["p"] = np.einsum("eq,eqa->ea", w * ph, N)
             if ("p", "p") in jac:
-                mats["p", "p"] = np.einsum("eq,eqa,eqb->eab", w, N, N)
+                mats["p", "p"] = _mass(w, N)
             if ("p", "rho0_f") in jac:
-                mats["p", "rho0_f"] = -np.einsum("eq,eqa,eqb->eab", w * dph_drho, N, N)
+                mats["p", "rho0_f"] = -_mass(w * dph_drho, N)
+                if extra is not None:
+                    extra["fixed_stress"] = self._fixed_stress_elements(-dph_drho, theta,
+                                                                        rho_q, sl)
             if ("p", "u") in jac:
-                dph = self._fbar_chain(dph_dF, sl, F, J, theta, phi, Fb, B, mB)
-                mats["p", "u"] = -np.einsum("eq,eqa,eqm->eam", w, N, dph)
+                mats["p", "u"] = -_pair(w, N, self._fbar_chain(dph_dF, kin))
 
         if self.solute is not None and ("rho_s" in want or any(k[0] == "rho_s" for k in jac)):
+            B = a.B(sl) if ("rho_s", "u") in jac else None
             self._solute_terms(x, ctx, sl, want, jac, terms, res, mats, N, G, w, F, J, mB, B,
                                rho_q, rs_q, rs_e, gp, Pi, sw, rate)
         if self.collagen and ("rho0_c" in want or any(k[0] == "rho0_c" for k in jac)):
@@ -609,35 +620,47 @@ class CoupledProblem:
                 if terms is not None:
                     terms["rho0_c"] = np.einsum("eq,eqa->ea", w * src, N)
             if ("rho0_c", "rho0_c") in jac:
-                mats["rho0_c", "rho0_c"] = np.einsum("eq,eqa,eqb->eab",
-                                                     w * (sw.a[0] / ctx.dt), N, N)
+                mats["rho0_c", "rho0_c"] = _mass(w * (sw.a[0] / ctx.dt), N)
         # reaction sources: -int dPi/dv dv w in the row of the species' block
         for (sp_, v), d in dPi.items():
             row, col = SPECIES_BLOCK[sp_], VARIABLE_BLOCK[v]
             if (row, col) not in jac:
                 continue
             if v == "J":
-                blk = -np.einsum("eq,eqa,eqm->eam", w * d * J, N, mB)
+                blk = -_pair(w * d * J, N, mB)
             elif v == "Fbar":
-                dd = self._fbar_chain(d, sl, F, J, theta, phi, Fb, B, mB)
-                blk = -np.einsum("eq,eqa,eqm->eam", w, N, dd)
+                blk = -_pair(w, N, self._fbar_chain(d, kin))
             else:
-                blk = -np.einsum("eq,eqa,eqb->eab", w * d, N, N)
+                blk = -_mass(w * d, N)
             mats[row, col] = mats[row, col] + blk if (row, col) in mats else blk
         return res, mats
 
-    def _fbar_chain(self, g, sl, F, J, theta, phi, Fb, B, mB):
+    def _Bt(self, V: np.ndarray, sl, sum_points: bool = False) -> np.ndarray:
+        """sum_x B_p[x, m] V_p[x, ...] (e, q, m, ...) for an F-space field V (e, q, 9, ...)
+        of the elements ``sl``, B_p = dF_p/dU (``sum_points``: also summed over p,
+        (e, m, ...)): ``MechanicsAssembler.apply_Bt`` (no B formed), or the dense B when
+        the assembler's kernel is the dense one (a subclass that overrides B, as the
+        mechanics negative controls do)."""
+        a = self.asm
+        if a._use_structured_kernel():
+            return a.apply_Bt(V, sl, sum_points=sum_points)
+        out = np.einsum("eqx...,eqxm->eqm...", V, a.B(sl))
+        return out.sum(axis=1) if sum_points else out
+
+    def _fbar_chain(self, g, kin):
         """d s / d u_m (e, q, m) of a pointwise scalar s(Fbar) with ds/dFbar = g
         (e, q, 3, 3), through dFbar = phi (dF - F (F^-T : dF)/3) + Fbar/(3 theta)
-        Pm[J F^-T : dF] (plain F: dFbar = dF)."""
+        Pm[J F^-T : dF] (plain F: dFbar = dF). ``kin``: (sl, F, J, theta, phi, Fbar,
+        F^-T : dF (e, q, m), F^-T (e, q, 9)) of :meth:`_element`."""
+        sl, F, J, theta, phi, Fb, mB, _m9 = kin
         a = self.asm
         g9 = g.reshape(F.shape[:2] + (9,))
-        gB = np.einsum("eqx,eqxm->eqm", g9, B)
+        gB = self._Bt(g9, sl)
         if a.Pm is None:
             return gB
         gF = np.einsum("eqx,eqx->eq", g9, F.reshape(g9.shape))
         gFb = np.einsum("eqx,eqx->eq", g9, Fb.reshape(g9.shape))
-        dth = np.einsum("eqr,er,erm->eqm", a.Pm[sl], J, mB)
+        dth = a.Pm[sl] @ (J[..., None] * mB)                 # d theta_q / d u_m
         return (phi[..., None] * (gB - gF[..., None] * mB / 3.0)
                 + (gFb / (3.0 * theta))[..., None] * dth)
 
@@ -649,20 +672,23 @@ class CoupledProblem:
                                     f"(min {np.nanmin(q):.4g} kg/m^3)", field=name, element=e)
         return q
 
-    def _stress_content_block(self, Q, sl, F, J, theta, phi, Fb, B, mB, m9):
+    def _stress_content_block(self, Q, kin):
         """int dS/dc : B_a N_b: the momentum balance's derivative with respect to a nodal
         concentration c that the stress depends on pointwise (dP/dc = Q at Fbar), through
-        the F-bar stress S = phi P(Fbar) - (P(Fbar) : Fbar / 3) F^-T + projected term."""
+        the F-bar stress S = phi P(Fbar) - (P(Fbar) : Fbar / 3) F^-T + projected term:
+        sum_q (B^T T1)_qm N_qb + sum_p J_p (F^-T : dF)_pm coef_pb, one batched product over
+        the points of both sums (``kin`` as in :meth:`_fbar_chain`)."""
+        sl, F, J, theta, phi, Fb, mB, m9 = kin
         a = self.asm
         w, N = a.w[sl], a.N[sl]
         Q = Q.reshape(F.shape[:2] + (9,))
         if a.Pm is None:
-            return np.einsum("eq,eqx,eqxm,eqb->emb", w, Q, B, N)
+            return _pair(w, self._Bt(Q, sl), N)
         ds = w * np.einsum("eqx,eqx->eq", Q, Fb.reshape(Q.shape)) / 3.0
         T1 = (w * phi)[..., None] * Q - ds[..., None] * m9
-        K = np.einsum("eqx,eqxm,eqb->emb", T1, B, N)
-        coef = np.einsum("eqp,eq,eqb->epb", a.Pm[sl], ds / theta, N)
-        return K + np.einsum("ep,epm,epb->emb", J, mB, coef)
+        coef = np.swapaxes(a.Pm[sl], 1, 2) @ ((ds / theta)[..., None] * N)   # (e, p, b)
+        left = np.concatenate([self._Bt(T1, sl), J[..., None] * mB], axis=1)  # (e, 2q, m)
+        return np.swapaxes(left, 1, 2) @ np.concatenate([N, coef], axis=1)
 
     def _solute_terms(self, x, ctx, sl, want, jac, terms, res, mats, N, G, w, F, J, mB, B,
                       rho_q, rs_q, rs_e, gp, Pi, sw, rate):
@@ -714,10 +740,13 @@ class CoupledProblem:
     def _scatter(self, name: str, Re_chunks) -> np.ndarray:
         n = self.layout.sizes[self.names.index(name)]
         local = self.edofs[name] - self.layout.offsets[name]
-        out = np.zeros(n)
-        for sl, Re in Re_chunks:
-            np.add.at(out, local[sl], Re)
-        return out
+        if not Re_chunks:
+            return np.zeros(n)
+        # one bincount over the chunks in order: the same sums, in the same order, as
+        # np.add.at chunk by chunk from zero (several times faster)
+        idx = np.concatenate([local[sl].ravel() for sl, _ in Re_chunks])
+        val = np.concatenate([np.asarray(Re, float).ravel() for _, Re in Re_chunks])
+        return np.bincount(idx, weights=val, minlength=n)
 
     def _loads_at(self, t: float) -> np.ndarray:
         f = np.zeros(self.layout.sizes[0])
@@ -914,16 +943,30 @@ class CoupledProblem:
             self._patterns[key] = (pat, dr, zr)
         return self._patterns[key]
 
-    def _assemble(self, x, ctx, pairs, rows=None, cols=None, raw=False):
+    def _assemble(self, x, ctx, pairs, rows=None, cols=None, raw=False, fixed_stress_out=None):
         rows = rows or tuple(dict.fromkeys(r for r, _ in pairs))
         cols = cols or tuple(dict.fromkeys(c for _, c in pairs))
         pat, dr, zr = self._pattern(rows, cols, pairs)
-        chunks = {pc: [] for pc in pairs}
+        # the element matrices go straight into the pattern's entry order (pair by pair,
+        # element by element): no list of chunks and no concatenation of 5 M entries
+        size = {pc: self.edofs[pc[0]].shape[1] * self.edofs[pc[1]].shape[1] for pc in pairs}
+        start, o = {}, 0
+        for pc in pairs:
+            start[pc] = o
+            o += self.asm.n_elements * size[pc]
+        data = np.empty(o)
+        extra = {} if fixed_stress_out is not None else None
+        fs = []
         for sl in self.asm.chunks():
-            _, mats = self._element(x, ctx, sl, set(), set(pairs))
+            _, mats = self._element(x, ctx, sl, set(), set(pairs), extra=extra)
             for pc in pairs:
-                chunks[pc].append(mats[pc].ravel())
-        K = pat.assemble(np.concatenate([np.concatenate(chunks[pc]) for pc in pairs]))
+                b = start[pc] + sl.start * size[pc]
+                data[b:b + (sl.stop - sl.start) * size[pc]] = mats[pc].ravel()
+            if extra is not None and "fixed_stress" in extra:
+                fs.append(extra.pop("fixed_stress"))
+        K = pat.assemble(data)
+        if fixed_stress_out is not None:
+            fixed_stress_out["C"] = self._fixed_stress_matrix(fs) if fs else None
         if raw:
             return K
         if zr is not None:
@@ -941,15 +984,72 @@ class CoupledProblem:
         return K
 
     def jacobian(self, x: np.ndarray, ctx: StepContext, rows: tuple[str, ...] | None = None,
-                 cols: tuple[str, ...] | None = None, *, drop: tuple = ()) -> sp.csr_matrix:
+                 cols: tuple[str, ...] | None = None, *, drop: tuple = (),
+                 fixed_stress_out: dict | None = None) -> sp.csr_matrix:
         """dR_rows/dx_cols (CSR, blocks in the given order), Dirichlet rows of the diagonal
         blocks k_b e_d (and zero in the off-diagonal blocks). ``drop``: (row, col) pairs
-        left out (negative controls only)."""
+        left out (negative controls only). ``fixed_stress_out``: a dict that receives
+        ``"C"``, the fixed-stress coupling of :meth:`fixed_stress_coupling` at x from the
+        same pass over the elements (None when the block (p, rho0_f) is not assembled or
+        the bound has none), for the block preconditioner of
+        ``reference.coupling.blocksolve``."""
         rows = tuple(rows or self.names)
         cols = tuple(cols or rows)
         pairs = [(r, c) for r in rows for c in cols if (r, c) in self.pairs
                  and (r, c) not in drop]
-        return self._assemble(x, ctx, pairs, rows, cols)
+        return self._assemble(x, ctx, pairs, rows, cols, fixed_stress_out=fixed_stress_out)
+
+    def fixed_stress_coupling(self, x: np.ndarray, ctx: StepContext) -> sp.csr_matrix | None:
+        """The fixed-stress coupling C (n_scalar, n_scalar) at x, in the units of
+        dR_p/drho0^f (m^3 Pa m^3/kg): the block the preconditioner of
+        ``reference.coupling.blocksolve`` adds to dR_p/drho0^f to stand for the
+        mechanics' response the transport block alone does not see,
+
+            C_ab = -int c N_a Pm[N_b] dV,   c = M^2 / (M + K),
+
+        M = -dp^/drho0^f at fixed Fbar (the fluid's own slope), K = K_0 theta / rho0^f with
+        K_0 = NETWORK_BULK_MODULUS (the network's small-strain bulk modulus: the drained
+        solid's stiffness against the dilatation), Pm the F-bar projection of the
+        dilatation (identity for the plain formulation). This is the projected fixed-stress
+        law of ``reference.coupling.solvers.ProjectedFixedStress`` on every p row that is
+        not a Dirichlet row (the bath's rows included: there a preconditioner needs the
+        response of the element mean, while a split pass must not drain it), with K_0 for
+        the collagen's K^c (the preconditioner is insensitive to it: M / K ~ 5e4, measured
+        spectrum of the preconditioned Jacobian within 5e-5 of 1 for K from 0 to K^c).
+        None for a bound whose momentum balance does not read rho0^f (the exact Schur
+        complement then has no such term) or without the block (p, rho0_f)."""
+        out: dict = {}
+        self.jacobian(x, ctx, fixed_stress_out=out)
+        return out.get("C")
+
+    def _fixed_stress_elements(self, M, theta, rho_q, sl):
+        """Element matrices (e, a, b) of :meth:`fixed_stress_coupling` over the elements
+        ``sl``: M = -dp^/drho0^f, theta, rho0^f at their quadrature points; None for a
+        bound without the term."""
+        if self.model.fluid != "upper":
+            return None
+        a = self.asm
+        K = NETWORK_BULK_MODULUS * theta / rho_q
+        with np.errstate(invalid="ignore", divide="ignore"):
+            c = np.where(M > 0, M * M / (M + K), 0.0)
+        N = a.N[sl]
+        PN = N if a.Pm is None else a.Pm[sl] @ N                 # Pm applied to N_b
+        return -_pair(a.w[sl] * c, N, PN)
+
+    def _fixed_stress_matrix(self, chunks) -> sp.csr_matrix | None:
+        """The (n_scalar, n_scalar) CSR matrix of the element matrices ``chunks``, rows of
+        the constrained p dofs zeroed (their Dirichlet rows stay k e_d)."""
+        if any(c is None for c in chunks):
+            return None
+        if "fixed_stress" not in self._patterns:
+            pat = SparsityPattern.block(self.sdofs, self.sdofs, (self.n_scalar,) * 2)
+            d = self.constrained["p"]
+            row_of = np.repeat(np.arange(self.n_scalar), np.diff(pat.indptr))
+            self._patterns["fixed_stress"] = (pat, np.flatnonzero(np.isin(row_of, d)))
+        pat, zero = self._patterns["fixed_stress"]
+        C = pat.assemble(np.concatenate([c.ravel() for c in chunks]))
+        C.data[zero] = 0.0
+        return C
 
     def fixed_stress(self, x: np.ndarray, ctx: StepContext, *, beta: float = 1.0):
         """The fixed-stress transport step at the displacement of ``x`` (see
@@ -1022,6 +1122,26 @@ class CoupledProblem:
             J = np.linalg.det(a.deformation_gradient(parts["u"]))
             out["s"] = integral(J * at_q("rho_s"))
         return out
+
+
+def _pair(c: np.ndarray, A: np.ndarray, B: np.ndarray) -> np.ndarray:
+    """sum_q c_q A_qa B_qm per element, (e, a, m), as one batched matrix product:
+    c (e, q) a weight (quadrature weight times a coefficient), A (e, q, a), B (e, q, m)."""
+    return np.swapaxes(c[..., None] * A, 1, 2) @ B
+
+
+def _mass(c: np.ndarray, N: np.ndarray) -> np.ndarray:
+    """int c N_a N_b per element, (e, a, b): :func:`_pair` with the basis N (e, q, a)."""
+    return _pair(c, N, N)
+
+
+def _stiffness(c: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """int c GRAD N_a . GRAD N_b per element, (e, a, b), G (e, q, a, d): one batched
+    product over (point, direction)."""
+    e, q, n, d = G.shape
+    Gt = np.swapaxes(G, 1, 2).reshape(e, n, q * d)
+    Gc = np.swapaxes(c[..., None, None] * G, 1, 2).reshape(e, n, q * d)
+    return Gc @ np.swapaxes(Gt, 1, 2)
 
 
 COUPLING_PAIRS = {("u", "u"), ("u", "rho0_f"), ("rho0_f", "u"), ("rho0_f", "rho0_f"),

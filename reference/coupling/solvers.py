@@ -68,7 +68,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from reference.fem.field import StepContext
-from reference.fem.linsolve import get_linear_solver
+from reference.coupling.blocksolve import coupled_linear_solver
 from reference.fem.newton import NewtonError, newton
 
 SOLVERS = ("staggered", "monolithic", "accelerated")
@@ -210,6 +210,15 @@ class _Step:
     K0: object                 # the full Jacobian at x0
     x0: np.ndarray
     R0: dict | None = None     # the residual at x0
+    C0: object = None          # the fixed-stress coupling at x0 (block linear solvers)
+
+    def newton_step(self, K, C, rhs: np.ndarray) -> np.ndarray:
+        """K dx = rhs for the whole coupled Jacobian K; C (the fixed-stress coupling of
+        the state K was assembled at) goes to a solver that takes it
+        (``reference.coupling.blocksolve.BlockSolver``)."""
+        if getattr(self.solve, "wants_fixed_stress", False):
+            return self.solve(K, rhs, fixed_stress=C)
+        return self.solve(K, rhs)
 
     def inner(self, names, factor: float) -> BlockTest:
         """The norm an inner Newton solve of the blocks ``names`` stops at (<= 1): each of
@@ -231,15 +240,18 @@ class _Step:
 
 def _start(problem, x0, ctx, linear_solver, rtol, atol) -> _Step:
     problem.check_rigid_motions()            # a free rigid motion: a singular tangent
-    K0 = problem.jacobian(x0, ctx)
+    solve = coupled_linear_solver(linear_solver, problem)
+    fs = {} if getattr(solve, "wants_fixed_stress", False) else None
+    K0 = (problem.jacobian(x0, ctx) if fs is None
+          else problem.jacobian(x0, ctx, fixed_stress_out=fs))
     R0: dict = {}                                # R(x0), from the scales' pass
     scales = problem.residual_scales(x0, ctx, K=K0, residual_out=R0)  # floors from K0
     norm = CoupledNorm(problem, scales)
-    solve = get_linear_solver(linear_solver) if isinstance(linear_solver, str) else linear_solver
     floor = round_off_floor(problem, x0, ctx, norm, K0)
     r0 = norm(R0)
     tau = {b: max(rtol * r0, atol, floor[b]) for b in problem.names}
-    return _Step(norm, r0, tau, floor, solve, K0, x0.copy(), R0)
+    return _Step(norm, r0, tau, floor, solve, K0, x0.copy(), R0,
+                 None if fs is None else fs.get("C"))
 
 
 def _block_solve(problem, x, ctx, names, norm, *, max_iter, linear_solve,
@@ -407,7 +419,11 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
     fallen below its best value for ``stall`` iterations (None: run to ``max_iter``); a
     step that is not going to converge then costs a quarter of the iterations before
     ``march`` cuts dt (measured on the 12 x 48 constriction: failed attempts of 30
-    iterations took 40-70 s each, three quarters of the run).
+    iterations took 40-70 s each, three quarters of the run). ``linear_solver``: a name of
+    ``reference.fem.linsolve``'s registry, a callable, or ``"block"``
+    (``reference.coupling.blocksolve``: FGMRES with the fixed-stress block preconditioner,
+    for 3D meshes; each Jacobian is then assembled with its fixed-stress coupling, and the
+    factorizations the solver keeps are dropped after a split pass).
 
     Why: with ``(cavitation)`` the fluid stress h(J^*) has a kink at J^* = 1 where its slope
     jumps from kappa^f = 1 GPa to 0 (register R4). On the constriction the solution has
@@ -430,10 +446,17 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
     names = tuple(problem.names)
     test = st.norm.weighted(st.tau)
 
+    wants_fs = getattr(st.solve, "wants_fixed_stress", False)
+
     def jacobian(x):
+        """(K, C): the Jacobian at x and, for a block solver, its fixed-stress coupling."""
         if not drop and np.array_equal(x, st.x0):
-            return st.K0
-        return problem.jacobian(x, ctx, names, names, drop=drop)
+            return st.K0, st.C0
+        if not wants_fs:
+            return problem.jacobian(x, ctx, names, names, drop=drop), None
+        fs: dict = {}
+        K = problem.jacobian(x, ctx, names, names, drop=drop, fixed_stress_out=fs)
+        return K, fs.get("C")
 
     def evaluate(x):
         """(R as a dict, ||R||_tau), or (None, inf) on an inadmissible state."""
@@ -471,7 +494,7 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
                              f"{best:.2e} in {stall} iterations)")
             break
         rec.iterations = it
-        dx = st.solve(jacobian(x), -np.concatenate([R[n] for n in names]))
+        dx = st.newton_step(*jacobian(x), -np.concatenate([R[n] for n in names]))
         xt, Rt, wt, alpha = None, None, np.inf, 1.0
         if np.all(np.isfinite(dx)):
             for j in range(13):          # halvings: of an inadmissible step always, of a
@@ -495,6 +518,9 @@ def monolithic(problem, x0: np.ndarray, ctx: StepContext, *, rtol: float = 1e-10
             rec.notes.append(f"{it}: split pass (the Newton step gave ||R||_tau = "
                              f"{wt:.2e} from {w:.2e})")
             x, R, w = xs, Rs, ws
+            # a pass moves the state by a whole step: factorizations a block solver kept
+            # for the Jacobian of the last iterate no longer precondition the next one
+            getattr(st.solve, "forget", lambda: None)()
         elif Rt is not None:
             x, R, w = xt, Rt, wt
             rec.notes.append(f"{it}: Newton" + (f" (step {alpha:g})" if alpha < 1 else ""))

@@ -56,7 +56,11 @@ machine is noisy, +-20 %):
     (the original path, ``eliminate=False, symmetric=False, reuse_analysis=False``). The
     right choice for 3D meshes up to a few 10^5 dofs when it is installed. MKL's threading
     follows ``MKL_NUM_THREADS`` / ``OMP_NUM_THREADS``. The solver holds MKL memory for its
-    factors until it is garbage collected or ``solve.free()`` is called.
+    factors until it is garbage collected or ``solve.free()`` is called. Every new
+    analysis starts from PARDISO's defaults for its matrix type: PARDISO writes the
+    controls it used back into ``iparm``, and an LU that inherited a Cholesky's (no
+    weighted matching) perturbed the pivots of the coupled transport block's zero-diagonal
+    bath rows (row-scaled residual 3.7e-7 on the 3D constriction; 2e-16 with the defaults).
 ``"amg"``
     pyamg smoothed aggregation (one V-cycle) as the preconditioner of conjugate gradients
     (symmetric eliminated matrix, symmetric Gauss-Seidel smoothing) or restarted GMRES
@@ -79,6 +83,11 @@ machine is noisy, +-20 %):
     at kappa_f = 1e5 Pa, 45-50 with no fluid). It then raises :class:`LinearSolveError`.
     Use it only for cavitated (tensile) states on meshes too large to factorize; a robust
     iterative solver here needs a mixed (u, p) form with a block preconditioner.
+
+:class:`Factorization` keeps one factorization (PARDISO or SuperLU) for many solves without
+an accuracy check of its own: the blocks of a preconditioner, as the coupled block solver
+``reference.coupling.blocksolve.BlockSolver`` (the registry of the coupled solvers,
+``linear_solver="block"``) uses them.
 """
 
 from __future__ import annotations
@@ -268,6 +277,23 @@ def _equilibrate(A: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarra
     return As, dr, dc
 
 
+def _equilibrate_in_place(A: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """:func:`_equilibrate` with A's pattern kept entry for entry (stored zeros too, so
+    that a factorization's analysis stays valid across matrices of one pattern), scaling
+    the data instead of multiplying by diagonal matrices. Empty rows or columns scale
+    their (absent) entries by inf; a row of stored zeros gives NaN (the matrix is
+    singular)."""
+    dr, dc = _equilibration_scales(A)
+    with np.errstate(invalid="ignore"):
+        data = A.data * dr[_rows(A)] * dc[A.indices]
+    if not np.all(np.isfinite(data)):
+        raise LinearSolveError("equilibration: a row or column of the matrix has only "
+                               "zero entries (the matrix is singular)")
+    As = sp.csr_matrix((data, A.indices, A.indptr), shape=A.shape)
+    As.has_sorted_indices = A.has_sorted_indices
+    return As, dr, dc
+
+
 # -------------------------------------------------------------------- SuperLU
 
 def make_superlu(*, permc_spec: str = "COLAMD", eliminate: bool = True,
@@ -425,8 +451,8 @@ class PardisoSolver:
     reuse_analysis : keep the symbolic analysis while the matrix pattern and type are the
         same (phase 23, factorize and solve); otherwise analyse every call (phase 13).
 
-    Attributes: ``analyses`` and ``factorizations`` (counts), ``matrix_type`` (of the last
-    call), ``inertia`` ((positive, negative) eigenvalue counts of the last symmetric
+    Attributes: ``analyses`` and ``factorizations`` (counts), ``matrix_type`` (of the
+    last call), ``inertia`` ((positive, negative) eigenvalue counts of the last symmetric
     factorization: (n, 0) after a Cholesky; ``None`` for LU), ``relative_residual`` (last call).
     """
 
@@ -463,6 +489,14 @@ class PardisoSolver:
                 and np.array_equal(key[1], M.indptr) and np.array_equal(key[2], M.indices))
         if not same:
             self.free()
+            # PARDISO's defaults for this matrix type (iparm(1) = 0): PARDISO writes the
+            # controls it used back into iparm, so after a Cholesky (no scaling, no
+            # matching) an LU would run without the weighted matching that the coupled
+            # transport block's zero diagonal at the bath rows needs (measured: 739
+            # perturbed pivots and a row-scaled residual 3.7e-7 on the 3D constriction's
+            # transport block after the displacement block's Cholesky, 2e-16 with the
+            # defaults)
+            s.iparm[:] = 0
         s.set_matrix_type(mtype)
         s.set_phase(23 if same else 13)
         try:
@@ -531,6 +565,152 @@ class PardisoSolver:
 def make_pardiso(**options) -> LinearSolver:
     """A :class:`PardisoSolver`; ImportError naming the extra if pypardiso is missing."""
     return PardisoSolver(**options)
+
+
+# -------------------------------------------------------------------- kept factorizations
+
+FACTOR_BACKENDS = ("pardiso", "superlu")
+
+
+class Factorization:
+    """A sparse factorization kept for many solves: the blocks of a preconditioner
+    (``reference.coupling.blocksolve``), where one factorization serves every Krylov
+    iteration. ``factorize(A)`` (canonical CSR) replaces the factors; ``solve(b)`` applies
+    A^-1 to a vector or to the columns of an (n, k) array. No accuracy check here: a
+    preconditioner's solve need not be exact, and the Krylov solver that uses it checks
+    the residual of the system it solves.
+
+    ``symmetric``: A is symmetric (the eliminated displacement block of a hyperelastic
+    tangent); PARDISO then factorizes its upper triangle by Cholesky, or LDL^T (Bunch-
+    Kaufman) from the first matrix that is not positive definite on; SuperLU factorizes
+    the whole matrix either way. Nonsymmetric: LU of the equilibrated matrix (rows, then
+    columns, to unit maximum, as ``make_superlu(equilibrate=True)`` and the PARDISO path
+    of :class:`PardisoSolver`), for blocks whose rows differ by many decades.
+
+    Attributes: ``factorizations``, ``analyses`` (PARDISO: symbolic analyses; reused while
+    the pattern is the same), ``backend``, ``matrix_type`` (PARDISO).
+    """
+
+    def __init__(self, *, symmetric: bool, backend: str = "pardiso"):
+        if backend not in FACTOR_BACKENDS:
+            raise ValueError(f"backend must be one of {FACTOR_BACKENDS}, got {backend!r}")
+        self.symmetric, self.backend = bool(symmetric), backend
+        self.factorizations = self.analyses = 0
+        self.matrix_type: int | None = None
+        self._indefinite = False
+        self._key: tuple | None = None          # PARDISO: (mtype, indptr, indices) analysed
+        self._M = self._lu = self._scale = None
+        if backend == "pardiso":
+            try:
+                from pypardiso import PyPardisoSolver
+            except ImportError as exc:
+                raise ImportError("backend 'pardiso' needs the optional dependency "
+                                  "pypardiso: pip install 'growthref[pardiso]'") from exc
+            self._s = PyPardisoSolver()
+
+    def __repr__(self) -> str:
+        return f"Factorization(symmetric={self.symmetric}, backend={self.backend!r})"
+
+    def _set_iparm(self, mtype: int) -> None:
+        """PARDISO's controls, set explicitly (iparm(1) = 1): METIS ordering; no iterative
+        refinement unless pivots were perturbed (iparm(8) = 0: a preconditioner's solve
+        need not be refined, and two refinement steps doubled the solve time of the
+        3840-hexahedron displacement block); pivot perturbation 1e-13 (LU) or 1e-8
+        (symmetric), PARDISO's defaults; for LU the scaling and weighted matching that
+        put large entries on the diagonal (the bath rows' zero diagonal), its defaults."""
+        s = self._s
+        s.iparm[:] = 0
+        for i, v in ((1, 1), (2, 2), (8, 0), (10, 13 if mtype == 11 else 8),
+                     (11, 1 if mtype == 11 else 0), (13, 1 if mtype == 11 else 0),
+                     (21, 1)):
+            s.iparm[i - 1] = v
+
+    def _pardiso(self, M: sp.csr_matrix, mtype: int) -> None:
+        s = self._s
+        key = self._key
+        same = (key is not None and key[0] == mtype and np.array_equal(key[1], M.indptr)
+                and np.array_equal(key[2], M.indices))
+        if not same:
+            self.free()
+        s.set_matrix_type(mtype)
+        self._set_iparm(mtype)
+        s.set_phase(22 if same else 12)
+        try:
+            s._call_pardiso(M, np.zeros((M.shape[0], 1)))
+        except Exception:
+            self._key = (mtype, None, None)
+            self.free()
+            raise
+        if not same:
+            self._key = (mtype, M.indptr.copy(), M.indices.copy())
+            self.analyses += 1
+        self._M, self.matrix_type = M, mtype
+
+    def factorize(self, A: sp.csr_matrix, *, upper: sp.csr_matrix | None = None
+                  ) -> "Factorization":
+        """Factorize A (canonical CSR, square); returns self. ``upper``: A's upper
+        triangle (:func:`upper_triangle`), if the caller has it (symmetric PARDISO)."""
+        A = _csr(A)
+        if not np.diff(A.indptr).all():
+            raise LinearSolveError(f"factorization: row {int(np.argmin(np.diff(A.indptr)))} "
+                                   f"of the matrix is empty (singular)")
+        if self.backend == "superlu":
+            M, dr, dc = _equilibrate_in_place(A)
+            self._scale = (dr, dc)
+            self._lu = spla.splu(M.tocsc(), permc_spec="COLAMD")
+        elif self.symmetric:
+            from pypardiso.pardiso_wrapper import PyPardisoError
+
+            U = upper_triangle(A) if upper is None else upper
+            if U is None:
+                raise LinearSolveError("factorization: a diagonal entry of the symmetric "
+                                       "matrix is not stored")
+            self._scale = None
+            if not self._indefinite:
+                try:
+                    self._pardiso(U, 2)
+                except PyPardisoError as exc:
+                    if getattr(exc, "value", None) != -4:     # -4: not positive definite
+                        raise
+                    self._indefinite = True
+            if self._indefinite:
+                self._pardiso(U, -2)
+        else:
+            M, dr, dc = _equilibrate_in_place(A)
+            self._scale = (dr, dc)
+            self._pardiso(M, 11)
+        self.factorizations += 1
+        return self
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        """A^-1 b for the last factorized A; b (n,) or (n, k)."""
+        b = np.asarray(b, dtype=float)
+        rhs = b if self._scale is None else self._scale[0].reshape((-1,) + (1,) * (b.ndim - 1)) * b
+        if self.backend == "superlu":
+            y = self._lu.solve(rhs)
+        else:
+            s = self._s
+            s.set_matrix_type(self.matrix_type)
+            s.set_phase(33)
+            y = s._call_pardiso(self._M, np.asfortranarray(rhs.reshape(b.shape[0], -1)))
+            y = y.reshape(b.shape)
+        if self._scale is not None:
+            y = self._scale[1].reshape((-1,) + (1,) * (b.ndim - 1)) * y
+        return y
+
+    def free(self) -> None:
+        """Release PARDISO's memory (factors and analysis); the next factorization analyses
+        anew."""
+        if self.backend == "pardiso" and self._key is not None:
+            self._s.set_matrix_type(self._key[0])
+            self._s.free_memory(everything=True)
+            self._key = None
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001 - interpreter shutdown: nothing to release into
+            pass
 
 
 # -------------------------------------------------------------------- AMG

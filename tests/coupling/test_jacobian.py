@@ -84,6 +84,72 @@ def test_negative_control_dropped_coupling_block_is_detected(pair):
     assert errs[pair] > 1e3 * TOL, errs[pair]      # the dropped block is ~100 % wrong
 
 
+def _kernel_difference(pb, x, ctx, *, hoop_sign=1.0):
+    """max over blocks of |K_structured - K_dense| / max|K_dense| and the same for the
+    residual: the coupled Jacobian with B^T applied without forming B (the default) and
+    with the dense B (``asm.kernel = "dense"``, also what a subclass that overrides B
+    gets); ``hoop_sign`` flips the dense path's hoop term (a wrong B)."""
+    K, R = pb.jacobian(x, ctx), pb.residual(x, ctx)
+    pb.asm.kernel, pb.asm.hoop_sign = "dense", hoop_sign
+    try:
+        Kd, Rd = pb.jacobian(x, ctx), pb.residual(x, ctx)
+    finally:
+        pb.asm.kernel, pb.asm.hoop_sign = "structured", 1.0
+    out = {}
+    for r in pb.names:
+        ir = pb.layout.indices((r,))
+        out["R", r] = float(np.abs(R[r] - Rd[r]).max() / np.abs(Rd[r]).max())
+        for c in pb.names:
+            ic = pb.layout.indices((c,))
+            a, b = K[ir][:, ic], Kd[ir][:, ic]
+            scale = abs(b).max() if b.nnz else 0.0
+            if scale:
+                out[r, c] = float(abs(a - b).max() / scale)
+    return out
+
+
+@pytest.mark.parametrize("order,fluid,formulation", [
+    (1, "upper", "fbar"), (1, "lower", "fbar"), (2, "upper", "fbar"), (1, "upper", "plain")])
+def test_structured_kernel_equals_the_dense_b_kernel(order, fluid, formulation):
+    """Every block of the Jacobian and every residual block by the structured products
+    (``CoupledProblem._Bt``, batched matrix products over the points) equals the dense-B
+    einsum path to round-off (1e-12 relative: sums of ~10^2 terms reordered). Negative
+    control: the dense path with the hoop term flipped differs by O(1) in the blocks that
+    read dF (the mechanics tangent, the flux's dependence on u, the momentum residual)."""
+    pb = build(order, fluid, formulation)
+    x = random_state(pb, 1)
+    ctx = StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=(x * 0.999,))
+    diff = _kernel_difference(pb, x, ctx)
+    assert max(diff.values()) < 1e-12, {k: f"{v:.1e}" for k, v in diff.items()}
+    wrong = _kernel_difference(pb, x, ctx, hoop_sign=-1.0)
+    assert min(wrong["u", "u"], wrong["rho0_f", "u"], wrong["R", "u"]) > 1e-1, wrong
+
+
+def test_structured_kernel_equals_the_dense_b_kernel_in_3d():
+    """The same on the 3D constriction (2 x 4 cylinder, Q1 F-bar, upper bound) at a
+    perturbed state; negative control: a dense path with B scaled by 1.01 (a wrong B)
+    differs by ~1e-2 in the displacement blocks."""
+    from verification.constriction import constriction_problem_3d
+
+    pb = constriction_problem_3d(n_radial=2, n_axial=4)
+    rng = np.random.default_rng(2)
+    X = pb.asm.basis.doflocs
+    u = (0.02 * X * np.array([[-1.0], [-1.0], [1.0]])
+         + 1e-6 * rng.standard_normal(X.shape)).T.ravel()
+    x = pb.layout.join({"u": u, "rho0_f": 500.0 * (1 + 0.01 * rng.random(pb.n_scalar)),
+                        "p": 100.0 * rng.standard_normal(pb.n_scalar)})
+    ctx = StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=(x * 0.999,))
+    diff = _kernel_difference(pb, x, ctx)
+    assert max(diff.values()) < 1e-12, {k: f"{v:.1e}" for k, v in diff.items()}
+    B = type(pb.asm).B
+    pb.asm.B = lambda sl=slice(None): 1.01 * B(pb.asm, sl)
+    try:
+        wrong = _kernel_difference(pb, x, ctx)
+    finally:
+        del pb.asm.B
+    assert min(wrong["u", "u"], wrong["u", "rho0_f"], wrong["p", "u"]) > 5e-3, wrong
+
+
 def test_bath_rows_replace_the_fluid_balance_and_keep_the_projection():
     """Upper bound, p given on the top face (the bath): the fluid-balance rows there are
     k (p_d - g_d), the projection rows stay p = p^; lower bound: a p bath is refused."""

@@ -296,6 +296,89 @@ def test_pardiso_reuses_the_analysis_only_for_an_unchanged_pattern(matrix):
     assert fresh.analyses == 2
 
 
+def _zero_diagonal_saddle(n: int) -> sp.csr_matrix:
+    """[[0, C], [C^T, 0]], C the convection-diffusion matrix: every diagonal entry is zero,
+    so an LU without PARDISO's weighted matching (iparm(13)) perturbs its pivots (as the
+    coupled transport block's bath rows, whose diagonal is zero)."""
+    C = _convection_diffusion_2d(n)
+    Z = sp.csr_matrix(C.shape)
+    return sp.bmat([[Z, C], [C.T, Z]]).tocsr()
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_pardiso_lu_after_a_cholesky_keeps_the_weighted_matching():
+    """One PardisoSolver, a Cholesky and then an LU of a zero-diagonal matrix: the LU is
+    accurate (row-scaled residual at round-off). PARDISO writes the controls it used into
+    iparm, so before the fix the LU ran with the Cholesky's (no scaling, no matching).
+    Negative control: that old sequence on PyPardisoSolver itself perturbs pivots and
+    leaves a residual of order 1e-4."""
+    from pypardiso import PyPardisoSolver
+
+    from reference.fem.linsolve import _equilibrate, _prepare, _row_scaled_residual
+
+    solve = get_linear_solver("pardiso")
+    L = _laplacian_2d(20)
+    solve(L, np.ones(L.shape[0]))
+    assert solve.matrix_type == 2
+    Zs = _zero_diagonal_saddle(20)
+    b = np.random.default_rng(0).standard_normal(Zs.shape[0])
+    x = solve(Zs, b)
+    assert solve.matrix_type == 11 and solve.relative_residual <= 1e-12
+    assert np.linalg.norm(Zs @ x - b) <= 1e-12 * np.linalg.norm(b)
+    old = PyPardisoSolver(mtype=2)
+    old.set_phase(13)
+    old._call_pardiso(upper_triangle(L), np.ones((L.shape[0], 1)))
+    old.free_memory(everything=True)
+    old.set_matrix_type(11)
+    old.set_phase(13)
+    A, bb, _, _ = _prepare(Zs, b, True, False)
+    M, dr, dc = _equilibrate(A)
+    y = dc * old._call_pardiso(M, np.asfortranarray((dr * bb).reshape(-1, 1))).ravel()
+    assert old.get_iparm(14) > 0 and _row_scaled_residual(A, y, bb) > 1e-8
+    old.free_memory(everything=True)
+
+
+@pytest.mark.parametrize("backend", ["superlu"] + (["pardiso"] if pardiso_available()
+                                                   else []))
+@pytest.mark.parametrize("symmetric", [True, False], ids=["symmetric", "nonsymmetric"])
+def test_kept_factorization_solves_until_refactorized(backend, symmetric):
+    """``Factorization``: solves a vector and a block of columns to round-off; a second
+    matrix of the same pattern is factorized on the kept analysis (PARDISO: one analysis).
+    Negative control: before ``factorize`` is called again, its solve is the old
+    matrix's (a kept factorization is exactly as stale as its matrix)."""
+    from reference.fem.linsolve import Factorization
+
+    K1 = _laplacian_2d(12) if symmetric else _convection_diffusion_2d(12)
+    K2 = (K1 + 0.5 * sp.eye(K1.shape[0], format="csr")).tocsr()
+    n = K1.shape[0]
+    B = np.random.default_rng(1).standard_normal((n, 3))
+    f = Factorization(symmetric=symmetric, backend=backend).factorize(K1)
+    assert _relative_residual(K1, f.solve(B[:, 0]), B[:, 0]) <= 1e-12
+    X = f.solve(B)
+    assert X.shape == (n, 3) and np.linalg.norm(K1 @ X - B) <= 1e-12 * np.linalg.norm(B)
+    assert _relative_residual(K2, f.solve(B[:, 1]), B[:, 1]) > 1e-3        # stale
+    f.factorize(K2)
+    assert _relative_residual(K2, f.solve(B[:, 1]), B[:, 1]) <= 1e-12
+    assert f.factorizations == 2
+    if backend == "pardiso":
+        assert f.analyses == 1 and f.matrix_type == (2 if symmetric else 11)
+        f.free()
+
+
+@pytest.mark.skipif(not pardiso_available(), reason="pypardiso is not installed")
+def test_kept_factorization_switches_to_ldlt_when_indefinite():
+    from reference.fem.linsolve import Factorization
+
+    K = _laplacian_2d(12)
+    shifted = (K - 1.5 * sp.eye(K.shape[0])).tocsr()
+    r = np.ones(K.shape[0])
+    f = Factorization(symmetric=True).factorize(K)
+    assert f.matrix_type == 2
+    f.factorize(shifted)
+    assert f.matrix_type == -2 and _relative_residual(shifted, f.solve(r), r) <= 1e-12
+    f.free()
+
+
 def test_amg_reuses_the_aggregation_for_an_unchanged_pattern():
     n = 16
     K = sp.kron(_laplacian_2d(n), sp.eye(2)).tocsr()
