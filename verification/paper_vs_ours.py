@@ -281,16 +281,21 @@ NOTES = {
     "N13": "The LB-c swelling runs stop: once collagen growth makes J^* > 1 the pores "
            "cavitate (h = 0) and the flux stops; at the top-lateral corner a node whose "
            "rho0^f undershot 400 (the consistent mass matrix next to the bath) has Pi^c < 0, "
-           "loses collagen, shrinks and expels its fluid, and the step fails (R93).",
+           "loses collagen, shrinks and expels its fluid, and the step fails (R93). With "
+           "the storage and the sources lumped (swelling-lbc-lumped) no node undershoots and "
+           "the run reaches 1800 s: the collapse is the discretisation's, not the reading's; "
+           "the growth-stage volume is then the bath nodes' collagen at the ODE bound in a "
+           "layer one element thick, so it depends on the mesh (R93).",
 }
 """The notes on the paper's examples that the table's readings name (N1-N13), each
 stated here; the page lists them below the table."""
 
 
-SWELLING = ("swelling", "swelling-lbc", "swelling-lbc-product")
+SWELLING = ("swelling", "swelling-lbc", "swelling-lbc-product", "swelling-lbc-lumped")
 SWELLING_LABEL = {"swelling": "LB-a, collagen-only growth (default, R14)",
                   "swelling-lbc": "LB-c, collagen-only growth",
-                  "swelling-lbc-product": "LB-c, product growth F^gc F^gf"}
+                  "swelling-lbc-product": "LB-c, product growth F^gc F^gf",
+                  "swelling-lbc-lumped": "LB-c, collagen-only growth, lumped storage"}
 
 
 def swelling_numbers(history: dict, t_switch: float = 25.0, rho_ini: float = 400.0,
@@ -375,7 +380,8 @@ def _row_swelling_growth(r):
             "criterion: within 1 percentage point of 6.8 %" + (
                 f"; met by {', '.join(agree)}" if agree else "; met by no reading")
             + ". R16: with the printed k^f = 0.07 1/s the bath nodes reach the ODE bound "
-              "1760 kg/m^3; LB-c runs collapse at a corner once the pores cavitate (N13)")
+              "1760 kg/m^3; the consistent-mass LB-c runs collapse at a corner once the "
+              "pores cavitate, the lumped one does not (N13)")
 
 
 def _row_swelling_collagen(r):

@@ -65,6 +65,35 @@ kinematics, and tested against central differences of the coupled residual
     dR_p/dp      int N w
 
 with dFbar = phi (dF - F (F^-T : dF)/3) + Fbar/(3 theta) Pm[J F^-T : dF] (``fbar``).
+
+Lumped storage (``CoupledProblem(storage="lumped")``; default ``"consistent"``, the forms
+above, unchanged bit for bit). The storage and the reaction sources of the fluid and
+collagen balances with the row-sum lumped mass m_a = int N_a dV and the sources at the
+nodes (nodal quadrature of the reaction):
+
+    R_rho,a = m_a (d rho0^f_a/dt - Pi^f(rho0^f_a, rho0^c_a)) - int f w_a dV - flux terms
+    R_c,a   = m_a (d rho0^c_a/dt - Pi^c(rho0^f_a, rho0^c_a)) - int f_c w_a dV
+
+(the given forcings f, f_c stay load vectors: they do not depend on the unknowns; a
+``fluid_source`` is evaluated at the nodes, X the nodal coordinates). Why: with the
+consistent mass, a node next to a held bath in a region without transport (the LB-c flux
+after the pores cavitate, register R93) obeys sum_b M_ab [(rho_b - rho_b^n)/dt
++ k^f (rho_b - 400)] = 0, in which the bath node's term M_ab k^f (410 - 400) > 0 drives
+rho0^f_a below 400, where Pi^c = k^f (rho0^f - 400) < 0 consumes collagen. Lumped, each
+free node is its own ODE, m_a [(rho_a - rho_a^n)/dt + k^f (rho_a - 400)] = 0: no undershoot
+(an M-matrix storage; the sources do not couple nodes). Why the sources at the nodes and not
+at the quadrature points: int Pi^f(rho0^f_h) w_a dV of a linear Pi is -k^f M (rho - 400),
+the consistent mass again. Conservation is kept exactly: the row sums make
+sum_a m_a rho_a = int rho0^f_h dV (the masses of :meth:`CoupledProblem.total_masses` are the
+same numbers in either form), and sum_a m_a (Pi^f_a + Pi^c_a) = 0 node by node
+(``(sourcebalance)``), so with no-flux boundaries fluid + collagen is conserved to
+round-off. Restriction: the nodal sources need the rates' variables at the nodes, so a
+reaction must exchange fluid and collagen only and depend on rho0^f, rho0^c only
+(``FirstOrderFluid``; Michaelis-Menten and the strain-energy source depend on J or Fbar and
+are refused). The lumped Jacobian blocks are diagonal: dR_rho/drho = diag(m_a (a_0/dt -
+dPi^f/drho0^f)), dR_c/drho0^f = diag(-m_a dPi^c/drho0^f), dR_c/dc = diag(m_a a_0/dt)
+(``tests/coupling/test_lumped_storage.py``: central differences, dropped-block controls).
+The projection row of p keeps its consistent mass (it is not a balance).
 """
 
 from __future__ import annotations
@@ -91,6 +120,8 @@ from reference.registry import Equation
 from reference.tensor import inv, transpose
 
 NAMES = ("u", "rho0_f", "p")
+STORAGES = ("consistent", "lumped")
+"""The storage forms of the fluid and collagen balances (module docstring)."""
 NETWORK_BULK_MODULUS = 1.947e4    # Pa, the WLC network's small-strain bulk modulus (R1)
 
 EQUATIONS = (
@@ -181,6 +212,10 @@ class CoupledProblem:
         radian) added to the fluid balance's right-hand side, optional: a given supply on
         interior or boundary facets (the interface source of a manufactured solution).
     formulation : "fbar" (default) or "plain".
+    storage : ``"consistent"`` (default) or ``"lumped"``: the storage and the reaction
+        sources of the fluid and collagen balances with the consistent mass and the sources
+        at the quadrature points, or with the row-sum lumped mass and the sources at the
+        nodes (module docstring, "Lumped storage").
     """
 
     mesh: Any
@@ -202,11 +237,14 @@ class CoupledProblem:
     axes: Any = "cylindrical"
     formulation: str = "fbar"
     intorder: int | None = None
+    storage: str = "consistent"
 
     def __post_init__(self):
         if self.formulation not in FORMULATIONS:
             raise ValueError(f"formulation must be one of {FORMULATIONS}, "
                              f"got {self.formulation!r}")
+        if self.storage not in STORAGES:
+            raise ValueError(f"storage must be one of {STORAGES}, got {self.storage!r}")
         if self.model.fluid not in ("upper", "lower"):
             raise ValueError(f"model.fluid must be 'upper' or 'lower' for the coupled "
                              f"problem, got {self.model.fluid!r}")
@@ -237,6 +275,15 @@ class CoupledProblem:
                 if VARIABLE_BLOCK[v] not in self.names:
                     raise ValueError(f"reaction {type(r).__name__} depends on {v!r}, which "
                                      f"is not an unknown; blocks: {self.names}")
+        if self.storage == "lumped":
+            for r in self.reactions:
+                bad = (set(r.species) - {"f", "c"}) | (set(r.depends) - {"rho0_f", "rho0_c"})
+                if bad:
+                    raise ValueError(
+                        f"storage='lumped': reaction {type(r).__name__} involves "
+                        f"{sorted(bad)}; the lumped sources are evaluated at the nodes, so "
+                        f"a reaction must exchange fluid and collagen only and depend on "
+                        f"the nodal rho0_f, rho0_c only (not J, Fbar or the solute)")
         self.pairs = self._coupling_pairs()
         self.transport_names = tuple(n for n in self.names if n != "u")
         """The blocks of the transport half of a split: every block but the displacement."""
@@ -512,7 +559,14 @@ class CoupledProblem:
         m9 = transpose(inv(F)).reshape(F.shape[:2] + (9,))
         mB = None if B is None else np.einsum("eqx,eqxm->eqm", m9, B)    # F^-T : dF
         Pi, dPi = ({}, {})
-        if self.reactions:
+        lumped = self.storage == "lumped"
+        if lumped:                  # row sums m_a = int N_a dV; sources at the nodes
+            m_e = np.einsum("eq,eqa->ea", w, N)
+            c_e = parts["rho0_c"][self.sdofs[sl]] if self.collagen else None
+            Pi_n, dPi_n = (reaction_rates(self.reactions,
+                                          {"rho0_f": rho_e, "rho0_c": c_e, "model": self.model})
+                           if self.reactions else ({}, {}))
+        elif self.reactions:
             Pi, dPi = reaction_rates(self.reactions,
                                      {"J": J, "rho0_f": rho_q, "rho_s": rs_q, "rho0_c": c_q,
                                       "Fbar": Fb, "fields": fields, "model": self.model})
@@ -556,10 +610,44 @@ class CoupledProblem:
                 r = r + coeff * qh * (1.0 if weight is None else weight(xh))
             return r / ctx.dt
 
+        def nodal_rate(name, q_e):
+            """(a_0 q_a + sum_i a_i q_a,i) / dt at the element's nodes (lumped storage)."""
+            r = sw.a[0] * q_e
+            for coeff, xh in zip(sw.a[1:], hist):
+                r = r + coeff * self.layout.split(xh)[name][self.sdofs[sl]]
+            return r / ctx.dt
+
+        def diagonal(d):
+            """(e, a, b) element matrices with d (e, a) on the diagonal."""
+            return np.einsum("ea,ab->eab", d, np.eye(d.shape[1]))
+
         gp = np.einsum("eqad,ea->eqd", G, p_e)                           # GRAD p
         DJ = self.D_f * J
         need_fluid = "rho0_f" in want or any(k[0] == "rho0_f" for k in jac)
-        if need_fluid:
+        if need_fluid and lumped:
+            Xn = self.asm.basis.doflocs[:, self.sdofs[sl]]               # (dim, e, a)
+            if "rho0_f" in want:
+                src = Pi_n.get("f", np.zeros_like(rho_e))
+                if self.fluid_source is not None:
+                    src = src + self.fluid_source(rho_e, Xn, ctx.t)[0]
+                flux = np.einsum("eq,eqd,eqad->ea", w * DJ, gp, G)
+                res["rho0_f"] = m_e * (nodal_rate("rho0_f", rho_e) - src) - flux
+                if self.fluid_forcing is not None:      # given data: its load vector
+                    f = np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
+                    res["rho0_f"] -= np.einsum("eq,eqa->ea", w * f, N)
+                if terms is not None:
+                    terms["rho0_f"] = flux
+            if ("rho0_f", "u") in jac:
+                gG = np.einsum("eqd,eqad->eqa", gp, G)
+                mats["rho0_f", "u"] = -np.einsum("eq,eqa,eqm->eam", w * DJ, gG, mB)
+            if ("rho0_f", "rho0_f") in jac:
+                c = np.full_like(rho_e, sw.a[0] / ctx.dt)
+                if self.fluid_source is not None:
+                    c = c - self.fluid_source(rho_e, Xn, ctx.t)[1]
+                mats["rho0_f", "rho0_f"] = diagonal(m_e * c)
+            if ("rho0_f", "p") in jac:
+                mats["rho0_f", "p"] = -np.einsum("eq,eqad,eqbd->eab", w * DJ, G, G)
+        elif need_fluid:
             if "rho0_f" in want:
                 src = Pi.get("f", np.zeros_like(rho_q))
                 if self.fluid_source is not None:
@@ -600,7 +688,20 @@ class CoupledProblem:
         if self.solute is not None and ("rho_s" in want or any(k[0] == "rho_s" for k in jac)):
             self._solute_terms(x, ctx, sl, want, jac, terms, res, mats, N, G, w, F, J, mB, B,
                                rho_q, rs_q, rs_e, gp, Pi, sw, rate)
-        if self.collagen and ("rho0_c" in want or any(k[0] == "rho0_c" for k in jac)):
+        if (lumped and self.collagen
+                and ("rho0_c" in want or any(k[0] == "rho0_c" for k in jac))):
+            if "rho0_c" in want:
+                src = Pi_n.get("c", np.zeros_like(c_e))
+                given = np.zeros_like(c_e)
+                if self.collagen_forcing is not None:   # given data: its load vector
+                    f = np.asarray(self.collagen_forcing(a.X[:, sl], ctx.t), float)
+                    given = np.einsum("eq,eqa->ea", w * f, N)
+                res["rho0_c"] = m_e * (nodal_rate("rho0_c", c_e) - src) - given
+                if terms is not None:
+                    terms["rho0_c"] = m_e * src + given
+            if ("rho0_c", "rho0_c") in jac:
+                mats["rho0_c", "rho0_c"] = diagonal(m_e * (sw.a[0] / ctx.dt))
+        elif self.collagen and ("rho0_c" in want or any(k[0] == "rho0_c" for k in jac)):
             if "rho0_c" in want:
                 src = Pi.get("c", np.zeros_like(c_q))
                 if self.collagen_forcing is not None:
@@ -612,6 +713,13 @@ class CoupledProblem:
                 mats["rho0_c", "rho0_c"] = np.einsum("eq,eqa,eqb->eab",
                                                      w * (sw.a[0] / ctx.dt), N, N)
         # reaction sources: -int dPi/dv dv w in the row of the species' block
+        if lumped:                  # -m_a dPi/dv at node a: diagonal (nodal unknowns only)
+            for (sp_, v), d in dPi_n.items():
+                row, col = SPECIES_BLOCK[sp_], VARIABLE_BLOCK[v]
+                if (row, col) not in jac:
+                    continue
+                blk = -diagonal(m_e * d)
+                mats[row, col] = mats[row, col] + blk if (row, col) in mats else blk
         for (sp_, v), d in dPi.items():
             row, col = SPECIES_BLOCK[sp_], VARIABLE_BLOCK[v]
             if (row, col) not in jac:

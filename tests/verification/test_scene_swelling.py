@@ -168,3 +168,37 @@ def test_each_reading_builds_its_own_bath():
     r = kind().problem
     assert not r.current_bath.size and not r.bath.size and r.constrained["rho0_f"].size
     assert kind(growth="product").problem.model.fluid_growth
+
+
+def _lbc_to(t_end, storage):
+    """swelling-lbc's quick form (4 x 6 Q1) marched to ``t_end`` in 50 s late steps, with
+    the given storage of the fluid and collagen balances (the runner's loop, no files)."""
+    over = {"model.storage": storage, "time.t_end": t_end, "time.dt_late": 50.0,
+            "time.output_times": [0.0, 25.0, t_end], "time.figure_time": t_end}
+    kind = SwellingKind(load_scene("swelling-lbc", quick=True, overrides=over))
+    return _march(kind, kind.times().size - 1)
+
+
+def test_lb_c_collagen_consumed_under_the_consistent_mass_not_under_the_lumped():
+    """R93: once the pores cavitate and the flux stops, the consistent mass drives a node
+    next to the held bath below 400, where Pi^c = k^f (rho0^f - 400) < 0 consumes collagen
+    (the seed of swelling-lbc's collapse, which this mesh reaches at 300 s); with the lumped
+    storage every free node stays at >= 400 and no collagen is consumed. The consistent run
+    is the control (the same mesh, steps and reading)."""
+    cons, lump = (_lbc_to(175.0, s) for s in ("consistent", "lumped"))
+    assert cons["t"][-1] == lump["t"][-1] == 175.0
+    assert min(cons["rho0_c_min"]) < 500.0 - 5.0, min(cons["rho0_c_min"])
+    assert min(lump["rho0_c_min"]) > 500.0 - 1e-6, min(lump["rho0_c_min"])
+    # the transport stage is the same reading: the volume at 25 s within 0.1 % of V0
+    i = cons["t"].index(25.0)
+    assert abs(cons["volume_change"][i] - lump["volume_change"][i]) < 1e-3
+
+
+def test_lumped_scene_file_is_swelling_lbc_with_the_lumped_storage():
+    a, b = load_scene("swelling-lbc"), load_scene("swelling-lbc-lumped")
+    assert b.value("model", "storage") == "lumped" and a.value("model", "storage") == "consistent"
+    for g in a.params:
+        for k in a.params[g]:
+            if (g, k) != ("model", "storage"):
+                assert a.value(g, k) == b.value(g, k), (g, k)
+    assert SwellingKind(b).problem.storage == "lumped"

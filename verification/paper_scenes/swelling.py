@@ -26,6 +26,11 @@ Options (``[model]``; what the paper does not decide, register R93):
   rho0^f_a = J_a 410 at the bathed nodes (``Constraint(current=True)``), LB-c holds its p at
   h(rho0_sat / 410) (the upper bound's bath rows); ``"reference"`` rho0^f = 410 on the
   reference boundary.
+- ``storage``: ``"consistent"`` the fluid and collagen balances' storage with the consistent
+  mass and the reaction sources at the quadrature points; ``"lumped"`` the row-sum lumped
+  mass and the sources at the nodes (``CoupledProblem(storage="lumped")``: no undershoot of
+  rho0^f below 400 next to a held bath where there is no transport, R93). A discretisation
+  choice, not a reading: the paper does not say which its FEAP elements use.
 
 Geometry: the quarter meridian [0, R0] x [H/2, H] (u_Z = 0 and no flux on the mid-plane,
 u_r = 0 on the axis, traction-free elsewhere: free swelling), the mesh graded geometrically
@@ -58,6 +63,9 @@ SPEC = {
         "growth": Param("str", "-", choices=("collagen-only", "product"),
                         help="F^g = F^gc, or F^gc F^gf (saturation)"),
         "bath": Param("str", "-", choices=("current", "reference")),
+        "storage": Param("str", "-", choices=("consistent", "lumped"),
+                         help="fluid and collagen storage and reaction sources: consistent "
+                              "mass at the quadrature points, or row-sum lumped at the nodes"),
         "cavitation": Param("bool", "-"),
         "kappa_f": Param("float", "Pa", exclusive_minimum=0.0),
         "D_f": Param("float", "s", exclusive_minimum=0.0),
@@ -190,7 +198,7 @@ def swelling_problem(scene):
     return CoupledProblem(
         mesh=quad, geometry="axisymmetric", order=mesh["order"], model=model, D_f=m["D_f"],
         fields={"rho0_c": m["rho0_c_ini"], "rho0_c_ini": m["rho0_c_ini"], "rho0_f_sat": sat},
-        constraints=cons, collagen=True,
+        constraints=cons, collagen=True, storage=m["storage"],
         reactions=(FirstOrderFluid(k_f=m["k_f"], rho0_f_ini=m["rho0_f_ini"]),))
 
 
