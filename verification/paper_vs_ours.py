@@ -285,7 +285,9 @@ NOTES = {
            "the storage and the sources lumped (swelling-lbc-lumped) no node undershoots and "
            "the run reaches 1800 s: the collapse is the discretisation's, not the reading's; "
            "the growth-stage volume is then the bath nodes' collagen at the ODE bound in a "
-           "layer one element thick, so it depends on the mesh (R93).",
+           "layer one element thick, so it depends on the mesh, and on the mesh refined "
+           "twice the chains beside that layer near locking stall the momentum Newton at "
+           "1615 s (R93).",
 }
 """The notes on the paper's examples that the table's readings name (N1-N13), each
 stated here; the page lists them below the table."""

@@ -185,3 +185,32 @@ def test_consistent_mass_undershoots_400_next_to_a_bath_the_lumped_one_does_not(
     rf, rc, c_all = _bathed_strip("lumped")
     assert rf.min() > 400.0 - 1e-6 and rc.min() > 500.0 - 1e-6, (rf.min(), rc.min())
     assert np.isclose(c_all.max(), 500.0 + 0.07 * 10.0 * 20.0, rtol=1e-9), c_all.max()
+
+
+def test_lumped_fluid_source_and_forcings_match_central_differences():
+    """The upper bound without collagen, a nonlinear ``fluid_source`` (evaluated at the
+    nodes when lumped) and the given forcings (load vectors): every block against central
+    differences; control: the source's diagonal block dropped."""
+    from .test_jacobian import random_state as upper_state
+
+    mesh = rectangle_mesh(3, 3, lx=L, ly=L, x0=2e-4)
+    pb = CoupledProblem(
+        mesh=mesh, geometry="axisymmetric", order=1,
+        model=TissueModel(WLCCollagen(), fluid="upper", kappa_f=2e4), D_f=1e-10,
+        fields={"rho0_c": 500.0, "rho0_c_ini": 500.0, "rho0_f_sat": 500.0},
+        constraints=[Constraint("u", lambda X: np.isclose(X[1], 0.0), 0.0, 1),
+                     Constraint("p", top, 0.0)], storage="lumped",
+        fluid_source=lambda r, X, t: (-0.07 * (r - 500) ** 2 / 500 * (1 + 1e3 * X[0]),
+                                      -0.14 * (r - 500) / 500 * (1 + 1e3 * X[0])),
+        fluid_forcing=lambda X, t: 0.3 * np.sin(4e3 * X[1]))
+    x = upper_state(pb, 3)
+    errs = errors(pb, x)
+    assert max(errs.values()) < TOL, {k: f"{v:.2e}" for k, v in errs.items()}
+    R = pb.residual(x, StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=(x,)))
+    pc = CoupledProblem(**{**{f: getattr(pb, f) for f in (
+        "mesh", "geometry", "order", "model", "D_f", "fields", "constraints",
+        "fluid_source", "fluid_forcing")}, "storage": "consistent"})
+    Rc = pc.residual(x, StepContext(t=0.5, dt=0.1, scheme="be", step=1, history=(x,)))
+    assert not np.allclose(R["rho0_f"], Rc["rho0_f"], rtol=1e-3, atol=0)
+    bad = errors(pb, x, drop=(("rho0_f", "rho0_f"),))
+    assert bad["rho0_f", "rho0_f"] > 1e3 * TOL
