@@ -45,6 +45,15 @@ def _write_npz_atomic(path: str, **arrays) -> None:
         np.savez(tmp, **arrays)
 
 
+def _worst_block(rec) -> str | None:
+    """The block of a step that did not converge farthest from its tolerance at the
+    solver's last iterate: max_b (||R_b|| / S_b) / tau_b of the record (``blocks``,
+    ``tolerances``), or None when the solver recorded neither."""
+    ratios = {b: r / rec.tolerances[b] for b, r in rec.blocks.items()
+              if rec.tolerances.get(b, 0.0) > 0.0}
+    return max(ratios, key=ratios.get) if ratios else None
+
+
 def march(problem, x0: np.ndarray, times, *, solver: str = "monolithic", scheme: str = "be",
           max_cuts: int = 4, checkpoint: str | None = None, progress=None,
           **options) -> CoupledRun:
@@ -91,9 +100,8 @@ def march(problem, x0: np.ndarray, times, *, solver: str = "monolithic", scheme:
             if cuts_here > max_cuts:
                 if checkpoint:
                     _write_npz_atomic(checkpoint, x=x_prev, t=run.times[-1])
-                if culprit is None and rec is not None and rec.x is not None:
-                    R = problem.residual(rec.x, ctx)
-                    culprit = max(R, key=lambda b: np.linalg.norm(R[b]))
+                if culprit is None and rec is not None:
+                    culprit = _worst_block(rec)
                 hist = [] if rec is None else rec.residuals
                 raise CoupledStepError(
                     f"coupled step to t = {t_new:.6g} s failed after {max_cuts} cuts of dt "

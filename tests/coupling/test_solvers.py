@@ -220,6 +220,23 @@ def test_staggered_records_table_resnorms_quantities():
     assert len(rec.pass_start) == rec.iterations
 
 
+def test_a_step_that_does_not_converge_names_the_block_farthest_from_its_tolerance():
+    """No inadmissible state, Newton out of iterations: the culprit is the block with the
+    largest ||R_b|| / (S_b tau_b) at the solver's last iterate (the record's own numbers),
+    not None; control: the record of the same step says which block that is."""
+    pb = _problem("upper")
+    x0 = pb.initial_state(rho0_f=500.0)
+    with pytest.raises(CoupledStepError) as err:
+        march(pb, x0, [0.0, 0.1], solver="monolithic", max_cuts=0, max_iter=1)
+    ctx = StepContext(t=0.1, dt=0.1, scheme="be", step=1, history=(x0,))
+    rec = solve_step("monolithic", pb, x0.copy(), ctx, max_iter=1)
+    assert not rec.converged
+    ratios = {b: rec.blocks[b] / rec.tolerances[b] for b in rec.blocks}
+    assert max(ratios.values()) > 1.0
+    assert err.value.field == max(ratios, key=ratios.get) in pb.names
+    assert f"culprit: field {err.value.field!r}" in str(err.value)
+
+
 def test_failed_step_names_the_culprit(tmp_path):
     pb = _problem("upper")
     x0 = pb.initial_state(rho0_f=500.0)
