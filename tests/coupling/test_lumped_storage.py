@@ -6,8 +6,6 @@ for bit, the discrete source balance and mass conservation, and the property it 
 to a held bath without transport the consistent mass drives rho0^f below 400 and consumes
 collagen (Pi^c = k^f (rho0^f - 400) < 0), the lumped one does not (register R93)."""
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
@@ -18,6 +16,7 @@ from reference.fem.field import StepContext
 from reference.fem.spaces import rectangle_mesh
 from reference.mechanics import TissueModel, WLCCollagen
 
+from ..wrong_laws import LeakyFirstOrder
 from . import fd_check
 from .test_lower_bound_options import SCALE, TOL, L, random_state, top
 
@@ -111,16 +110,6 @@ def test_default_storage_is_the_consistent_form_bit_for_bit():
     assert not np.allclose(Ra["rho0_c"], Rc["rho0_c"], rtol=1e-3, atol=0)
     assert np.array_equal(Ra["u"], Rc["u"]) and np.array_equal(Ra["p"], Rc["p"])
     assert abs((Kc - Ka).sum()) > 0
-
-
-@dataclass(frozen=True)
-class LeakyFirstOrder(FirstOrderFluid):
-    """Negative control: Pi^c = -0.9 Pi^f (a tenth of the consumed fluid is lost)."""
-
-    def rates(self, q):
-        Pi, dPi = super().rates(q)
-        return ({"f": Pi["f"], "c": 0.9 * Pi["c"]},
-                {("f", "rho0_f"): dPi["f", "rho0_f"], ("c", "rho0_f"): 0.9 * dPi["c", "rho0_f"]})
 
 
 @pytest.mark.parametrize("storage", ["lumped", "consistent"])

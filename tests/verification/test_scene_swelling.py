@@ -4,16 +4,15 @@ and a negative control for each check."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import pytest
 
 from reference.coupling.march import march
-from reference.coupling.species import FirstOrderFluid
 from reference.fem.field import StepContext
 from verification.paper_scenes import SceneFileError, load_scene, run_scene
 from verification.paper_scenes.swelling import SwellingKind, graded, time_grid
+
+from ..wrong_laws import LeakyFirstOrder
 
 
 def _quick(tmp_path_factory, name, **model):
@@ -72,16 +71,6 @@ def test_collagen_gained_is_fluid_consumed_and_the_bath_supplies_both(run, reque
     assert mb["collagen_gained"] > 0 and mb["bath_inflow"] > 0
     assert abs(mb["collagen_minus_consumed_rel"]) < 1e-10, mb
     assert abs(mb["total_minus_inflow_rel"]) < 1e-9, mb
-
-
-@dataclass(frozen=True)
-class LeakyFirstOrder(FirstOrderFluid):
-    """Negative control: Pi^c = -0.9 Pi^f (a tenth of the consumed fluid is lost)."""
-
-    def rates(self, q):
-        Pi, dPi = super().rates(q)
-        return ({"f": Pi["f"], "c": 0.9 * Pi["c"]},
-                {("f", "rho0_f"): dPi["f", "rho0_f"], ("c", "rho0_f"): 0.9 * dPi["c", "rho0_f"]})
 
 
 def _march(kind, n_steps):
