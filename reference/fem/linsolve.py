@@ -268,29 +268,25 @@ def _equilibration_scales(A: sp.csr_matrix) -> tuple[np.ndarray, np.ndarray]:
         return dr, 1.0 / dc
 
 
-def _equilibrate(A: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
-    """(D_r A D_c, D_r, D_c): rows, then columns, scaled to unit maximum (same pattern)."""
-    dr, dc = _equilibration_scales(A)
-    Ar = sp.diags(dr) @ A
-    As = (Ar @ sp.diags(dc)).tocsr()
-    As.sort_indices()
-    return As, dr, dc
-
-
-def _equilibrate_in_place(A: sp.csr_matrix) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
-    """:func:`_equilibrate` with A's pattern kept entry for entry (stored zeros too, so
-    that a factorization's analysis stays valid across matrices of one pattern), scaling
-    the data instead of multiplying by diagonal matrices. Empty rows or columns scale
-    their (absent) entries by inf; a row of stored zeros gives NaN (the matrix is
-    singular)."""
+def _equilibrate(A: sp.csr_matrix, *, keep_pattern: bool = False
+                 ) -> tuple[sp.csr_matrix, np.ndarray, np.ndarray]:
+    """(D_r A D_c, D_r, D_c): rows, then columns, scaled to unit maximum, by scaling the
+    data. ``keep_pattern``: A's pattern kept entry for entry, stored zeros too (so that a
+    factorization's analysis stays valid across matrices of one pattern); otherwise the
+    stored zeros are dropped and the indices sorted. A row of stored zeros (NaN scales:
+    the matrix is singular) raises."""
     dr, dc = _equilibration_scales(A)
     with np.errstate(invalid="ignore"):
         data = A.data * dr[_rows(A)] * dc[A.indices]
     if not np.all(np.isfinite(data)):
         raise LinearSolveError("equilibration: a row or column of the matrix has only "
                                "zero entries (the matrix is singular)")
-    As = sp.csr_matrix((data, A.indices, A.indptr), shape=A.shape)
-    As.has_sorted_indices = A.has_sorted_indices
+    As = sp.csr_matrix((data, A.indices.copy(), A.indptr.copy()), shape=A.shape)
+    if keep_pattern:
+        As.has_sorted_indices = A.has_sorted_indices
+    else:
+        As.eliminate_zeros()
+        As.sort_indices()
     return As, dr, dc
 
 
@@ -437,6 +433,90 @@ def pardiso_available() -> bool:
 
 
 
+class _Pardiso:
+    """One PyPardisoSolver whose symbolic analysis is kept while the matrix type and
+    pattern stay the same, shared by :class:`PardisoSolver` and :class:`Factorization`:
+    ``call`` runs a phase (analysis included when the type or pattern changed), ``spd``
+    the Cholesky of a symmetric matrix's upper triangle, switching to LDL^T for good at
+    the first matrix that is not positive definite (``switch``), ``free`` releases MKL's
+    memory."""
+
+    def __init__(self, who: str):
+        try:
+            from pypardiso import PyPardisoSolver
+        except ImportError as exc:
+            raise ImportError(f"{who} needs the optional dependency pypardiso: "
+                              f"pip install 'growthref[pardiso]'") from exc
+        self.s = PyPardisoSolver()
+        self.analysed: tuple | None = None       # (matrix type, indptr, indices)
+        self.analyses = 0
+        self.indefinite = False
+
+    def call(self, M: sp.csr_matrix, b: np.ndarray, mtype: int, *, phases: tuple[int, int],
+             reuse: bool = True, iparm: dict | None = None) -> np.ndarray:
+        """PARDISO on M with the right-hand sides b (n, k): phase ``phases[0]`` with a new
+        analysis, ``phases[1]`` when the analysis is kept (``reuse`` and the same type and
+        pattern). ``iparm``: controls {1-based index: value} set on PARDISO's zeroed
+        array before every call; without it a new analysis starts from PARDISO's defaults
+        (iparm(1) = 0): PARDISO writes the controls it used back into iparm, so after a
+        Cholesky (no scaling, no matching) an LU would run without the weighted matching
+        that the coupled transport block's zero diagonal at the bath rows needs (measured:
+        739 perturbed pivots and a row-scaled residual 3.7e-7 on the 3D constriction's
+        transport block after the displacement block's Cholesky, 2e-16 with the
+        defaults)."""
+        s, key = self.s, self.analysed
+        same = (reuse and key is not None and key[0] == mtype
+                and np.array_equal(key[1], M.indptr) and np.array_equal(key[2], M.indices))
+        if not same:
+            self.free()
+            s.iparm[:] = 0
+        if iparm is not None:
+            s.iparm[:] = 0
+            for i, v in iparm.items():
+                s.iparm[i - 1] = v
+        s.set_matrix_type(mtype)
+        s.set_phase(phases[1] if same else phases[0])
+        try:
+            x = s._call_pardiso(M, b)
+        except Exception:
+            self.analysed = (mtype, None, None)     # release what the failed call holds
+            self.free()
+            raise
+        if not same:
+            self.analysed = (mtype, M.indptr.copy(), M.indices.copy())
+            self.analyses += 1
+        return x
+
+    def spd(self, U: sp.csr_matrix, b: np.ndarray, *, switch: bool, iparm=None,
+            **kw) -> tuple[np.ndarray, int]:
+        """``call`` on the upper triangle U by Cholesky (type 2), or LDL^T (type -2) once
+        ``indefinite``; ``switch``: a Cholesky that meets a zero or negative pivot (error
+        -4: not positive definite) makes the solver indefinite and is redone by LDL^T.
+        ``iparm``: a function of the matrix type. Returns (x, matrix type)."""
+        from pypardiso.pardiso_wrapper import PyPardisoError
+
+        if not self.indefinite:
+            try:
+                return self.call(U, b, 2, iparm=iparm and iparm(2), **kw), 2
+            except PyPardisoError as exc:
+                if not (switch and getattr(exc, "value", None) == -4):
+                    raise
+                self.indefinite = True
+        return self.call(U, b, -2, iparm=iparm and iparm(-2), **kw), -2
+
+    def free(self) -> None:
+        if self.analysed is not None:
+            self.s.set_matrix_type(self.analysed[0])
+            self.s.free_memory(everything=True)
+            self.analysed = None
+
+    def __del__(self):
+        try:
+            self.free()
+        except Exception:  # noqa: BLE001 - interpreter shutdown: nothing to release into
+            pass
+
+
 class PardisoSolver:
     """K x = r by MKL PARDISO (pypardiso) with the analysis reused across calls.
 
@@ -458,89 +538,49 @@ class PardisoSolver:
 
     def __init__(self, *, eliminate: bool = True, symmetric="auto", spd="auto",
                  reuse_analysis: bool = True):
-        try:
-            from pypardiso import PyPardisoSolver
-        except ImportError as exc:
-            raise ImportError("linear solver 'pardiso' needs the optional dependency "
-                              "pypardiso: pip install 'growthref[pardiso]'") from exc
         if symmetric not in ("auto", True, False):
             raise ValueError(f"symmetric must be 'auto', True or False, got {symmetric!r}")
         if spd not in ("auto", True, False):
             raise ValueError(f"spd must be 'auto', True or False, got {spd!r}")
+        self._p = _Pardiso("linear solver 'pardiso'")
         self.eliminate, self.symmetric, self.spd = eliminate, symmetric, spd
         self.reuse_analysis = bool(reuse_analysis)
-        self._solver = PyPardisoSolver()
-        self._indefinite = spd is False
-        self._analysed: tuple | None = None      # (matrix type, indptr, indices)
-        self.analyses = self.factorizations = 0
+        self._p.indefinite = spd is False
+        self.factorizations = 0
         self.matrix_type: int | None = None
         self.inertia: tuple[int, int] | None = None
         self.relative_residual = float("nan")
+
+    @property
+    def analyses(self) -> int:
+        return self._p.analyses
 
     def __repr__(self) -> str:
         return (f"PardisoSolver(eliminate={self.eliminate}, symmetric={self.symmetric!r}, "
                 f"spd={self.spd!r}, reuse_analysis={self.reuse_analysis})")
 
-    def _pardiso(self, M: sp.csr_matrix, b: np.ndarray, mtype: int) -> np.ndarray:
-        """One PARDISO call: analysis + factorization + solve, or only the last two."""
-        s = self._solver
-        key = self._analysed
-        same = (self.reuse_analysis and key is not None and key[0] == mtype
-                and np.array_equal(key[1], M.indptr) and np.array_equal(key[2], M.indices))
-        if not same:
-            self.free()
-            # PARDISO's defaults for this matrix type (iparm(1) = 0): PARDISO writes the
-            # controls it used back into iparm, so after a Cholesky (no scaling, no
-            # matching) an LU would run without the weighted matching that the coupled
-            # transport block's zero diagonal at the bath rows needs (measured: 739
-            # perturbed pivots and a row-scaled residual 3.7e-7 on the 3D constriction's
-            # transport block after the displacement block's Cholesky, 2e-16 with the
-            # defaults)
-            s.iparm[:] = 0
-        s.set_matrix_type(mtype)
-        s.set_phase(23 if same else 13)
-        try:
-            x = s._call_pardiso(M, np.asfortranarray(b.reshape(-1, 1)))
-        except Exception:
-            self._analysed = (mtype, None, None)     # release what the failed call holds
-            self.free()
-            raise
-        if not same:
-            self._analysed = (mtype, M.indptr.copy(), M.indices.copy())
-            self.analyses += 1
-        self.factorizations += 1
-        return x.ravel()
-
     def __call__(self, K, r: np.ndarray) -> np.ndarray:
-        from pypardiso.pardiso_wrapper import PyPardisoError
-
         A, b, known, sym = _prepare(K, r, self.eliminate, self.symmetric)
-        M = upper_triangle(A) if sym else None
-        scale = None
-        if M is None:
-            mtype, M = 11, A
-            if not np.diff(M.indptr).all():       # PARDISO crashes on an empty row
+        U = upper_triangle(A) if sym else None
+        # one call: analysis + factorization + solve, or only the last two
+        opts = {"phases": (13, 23), "reuse": self.reuse_analysis}
+        rhs = np.asfortranarray(b.reshape(-1, 1))
+        if U is None:
+            mtype = 11
+            if not np.diff(A.indptr).all():       # PARDISO crashes on an empty row
                 raise LinearSolveError("pardiso: the matrix has an empty row (singular)")
             # nonsymmetric: factorize the equilibrated matrix (same pattern, so the analysis
             # is kept): the coupled problem's blocks differ by many decades
-            M, dr, dc = _equilibrate(M)
-            scale = (dr, dc)
+            M, dr, dc = _equilibrate(A)
+            x = dc * self._p.call(M, dr[:, None] * rhs, 11, **opts).ravel()
         else:
-            mtype = -2 if self._indefinite else 2
-        try:
-            x = self._pardiso(M, b if scale is None else scale[0] * b, mtype)
-            if scale is not None:
-                x = scale[1] * x
-        except PyPardisoError as exc:
-            # -4: a zero or negative pivot, i.e. not positive definite: LDL^T from now on
-            if not (mtype == 2 and self.spd == "auto" and getattr(exc, "value", None) == -4):
-                raise
-            self._indefinite, mtype = True, -2
-            x = self._pardiso(M, b, mtype)
+            x, mtype = self._p.spd(U, rhs, switch=self.spd == "auto", **opts)
+            x = x.ravel()
+        self.factorizations += 1
         _set_known(x, A, b, known)
         self.matrix_type = mtype
         self.inertia = {2: (A.shape[0], 0), 11: None}.get(
-            mtype, (int(self._solver.get_iparm(22)), int(self._solver.get_iparm(23))))
+            mtype, (int(self._p.s.get_iparm(22)), int(self._p.s.get_iparm(23))))
         self.relative_residual = _row_scaled_residual(A, x, b)
         if not self.relative_residual <= DIRECT_RTOL:
             raise LinearSolveError(f"pardiso: row-scaled relative residual "
@@ -550,16 +590,7 @@ class PardisoSolver:
 
     def free(self) -> None:
         """Release PARDISO's memory (factors and analysis); the next call analyses anew."""
-        if self._analysed is not None:
-            self._solver.set_matrix_type(self._analysed[0])
-            self._solver.free_memory(everything=True)
-            self._analysed = None
-
-    def __del__(self):
-        try:
-            self.free()
-        except Exception:  # noqa: BLE001 - interpreter shutdown: nothing to release into
-            pass
+        self._p.free()
 
 
 def make_pardiso(**options) -> LinearSolver:
@@ -595,56 +626,29 @@ class Factorization:
         if backend not in FACTOR_BACKENDS:
             raise ValueError(f"backend must be one of {FACTOR_BACKENDS}, got {backend!r}")
         self.symmetric, self.backend = bool(symmetric), backend
-        self.factorizations = self.analyses = 0
+        self.factorizations = 0
         self.matrix_type: int | None = None
-        self._indefinite = False
-        self._key: tuple | None = None          # PARDISO: (mtype, indptr, indices) analysed
         self._M = self._lu = self._scale = None
-        if backend == "pardiso":
-            try:
-                from pypardiso import PyPardisoSolver
-            except ImportError as exc:
-                raise ImportError("backend 'pardiso' needs the optional dependency "
-                                  "pypardiso: pip install 'growthref[pardiso]'") from exc
-            self._s = PyPardisoSolver()
+        self._p = _Pardiso("backend 'pardiso'") if backend == "pardiso" else None
+
+    @property
+    def analyses(self) -> int:
+        return 0 if self._p is None else self._p.analyses
 
     def __repr__(self) -> str:
         return f"Factorization(symmetric={self.symmetric}, backend={self.backend!r})"
 
-    def _set_iparm(self, mtype: int) -> None:
+    @staticmethod
+    def _iparm(mtype: int) -> dict:
         """PARDISO's controls, set explicitly (iparm(1) = 1): METIS ordering; no iterative
         refinement unless pivots were perturbed (iparm(8) = 0: a preconditioner's solve
         need not be refined, and two refinement steps doubled the solve time of the
         3840-hexahedron displacement block); pivot perturbation 1e-13 (LU) or 1e-8
         (symmetric), PARDISO's defaults; for LU the scaling and weighted matching that
         put large entries on the diagonal (the bath rows' zero diagonal), its defaults."""
-        s = self._s
-        s.iparm[:] = 0
-        for i, v in ((1, 1), (2, 2), (8, 0), (10, 13 if mtype == 11 else 8),
-                     (11, 1 if mtype == 11 else 0), (13, 1 if mtype == 11 else 0),
-                     (21, 1)):
-            s.iparm[i - 1] = v
-
-    def _pardiso(self, M: sp.csr_matrix, mtype: int) -> None:
-        s = self._s
-        key = self._key
-        same = (key is not None and key[0] == mtype and np.array_equal(key[1], M.indptr)
-                and np.array_equal(key[2], M.indices))
-        if not same:
-            self.free()
-        s.set_matrix_type(mtype)
-        self._set_iparm(mtype)
-        s.set_phase(22 if same else 12)
-        try:
-            s._call_pardiso(M, np.zeros((M.shape[0], 1)))
-        except Exception:
-            self._key = (mtype, None, None)
-            self.free()
-            raise
-        if not same:
-            self._key = (mtype, M.indptr.copy(), M.indices.copy())
-            self.analyses += 1
-        self._M, self.matrix_type = M, mtype
+        lu = mtype == 11
+        return {1: 1, 2: 2, 8: 0, 10: 13 if lu else 8, 11: 1 if lu else 0,
+                13: 1 if lu else 0, 21: 1}
 
     def factorize(self, A: sp.csr_matrix, *, upper: sp.csr_matrix | None = None
                   ) -> "Factorization":
@@ -654,31 +658,26 @@ class Factorization:
         if not np.diff(A.indptr).all():
             raise LinearSolveError(f"factorization: row {int(np.argmin(np.diff(A.indptr)))} "
                                    f"of the matrix is empty (singular)")
+        zero = np.zeros((A.shape[0], 1))
+        opts = {"phases": (12, 22)}            # analysis + factorization, or factorization
         if self.backend == "superlu":
-            M, dr, dc = _equilibrate_in_place(A)
+            M, dr, dc = _equilibrate(A, keep_pattern=True)
             self._scale = (dr, dc)
             self._lu = spla.splu(M.tocsc(), permc_spec="COLAMD")
         elif self.symmetric:
-            from pypardiso.pardiso_wrapper import PyPardisoError
-
-            U = upper_triangle(A) if upper is None else upper
-            if U is None:
+            M = upper_triangle(A) if upper is None else upper
+            if M is None:
                 raise LinearSolveError("factorization: a diagonal entry of the symmetric "
                                        "matrix is not stored")
             self._scale = None
-            if not self._indefinite:
-                try:
-                    self._pardiso(U, 2)
-                except PyPardisoError as exc:
-                    if getattr(exc, "value", None) != -4:     # -4: not positive definite
-                        raise
-                    self._indefinite = True
-            if self._indefinite:
-                self._pardiso(U, -2)
+            _, self.matrix_type = self._p.spd(M, zero, switch=True, iparm=self._iparm,
+                                              **opts)
+            self._M = M
         else:
-            M, dr, dc = _equilibrate_in_place(A)
+            M, dr, dc = _equilibrate(A, keep_pattern=True)
             self._scale = (dr, dc)
-            self._pardiso(M, 11)
+            self._p.call(M, zero, 11, iparm=self._iparm(11), **opts)
+            self._M, self.matrix_type = M, 11
         self.factorizations += 1
         return self
 
@@ -689,7 +688,7 @@ class Factorization:
         if self.backend == "superlu":
             y = self._lu.solve(rhs)
         else:
-            s = self._s
+            s = self._p.s
             s.set_matrix_type(self.matrix_type)
             s.set_phase(33)
             y = s._call_pardiso(self._M, np.asfortranarray(rhs.reshape(b.shape[0], -1)))
@@ -701,16 +700,8 @@ class Factorization:
     def free(self) -> None:
         """Release PARDISO's memory (factors and analysis); the next factorization analyses
         anew."""
-        if self.backend == "pardiso" and self._key is not None:
-            self._s.set_matrix_type(self._key[0])
-            self._s.free_memory(everything=True)
-            self._key = None
-
-    def __del__(self):
-        try:
-            self.free()
-        except Exception:  # noqa: BLE001 - interpreter shutdown: nothing to release into
-            pass
+        if self._p is not None:
+            self._p.free()
 
 
 # -------------------------------------------------------------------- AMG
