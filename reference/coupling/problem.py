@@ -632,48 +632,38 @@ class CoupledProblem:
         gp = np.einsum("eqad,ea->eqd", G, p_e)                           # GRAD p
         DJ = self.D_f * J
         need_fluid = "rho0_f" in want or any(k[0] == "rho0_f" for k in jac)
-        if need_fluid and lumped:
-            Xn = self.asm.basis.doflocs[:, self.sdofs[sl]]               # (dim, e, a)
+        if need_fluid:
+            if lumped:
+                Xn = self.asm.basis.doflocs[:, self.sdofs[sl]]           # (dim, e, a)
             if "rho0_f" in want:
-                src = Pi_n.get("f", np.zeros_like(rho_e))
-                if self.fluid_source is not None:
-                    src = src + self.fluid_source(rho_e, Xn, ctx.t)[0]
                 flux = np.einsum("eq,eqd,eqad->ea", w * DJ, gp, G)
-                res["rho0_f"] = m_e * (nodal_rate("rho0_f", rho_e) - src) - flux
-                if self.fluid_forcing is not None:      # given data: its load vector
-                    f = np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
-                    res["rho0_f"] -= np.einsum("eq,eqa->ea", w * f, N)
-                if terms is not None:
-                    terms["rho0_f"] = flux
-            if ("rho0_f", "u") in jac:
-                gG = np.einsum("eqd,eqad->eqa", gp, G)
-                mats["rho0_f", "u"] = -np.einsum("eq,eqa,eqm->eam", w * DJ, gG, mB)
-            if ("rho0_f", "rho0_f") in jac:
-                c = np.full_like(rho_e, sw.a[0] / ctx.dt)
-                if self.fluid_source is not None:
-                    c = c - self.fluid_source(rho_e, Xn, ctx.t)[1]
-                mats["rho0_f", "rho0_f"] = diagonal(m_e * c)
-            if ("rho0_f", "p") in jac:
-                mats["rho0_f", "p"] = -np.einsum("eq,eqad,eqbd->eab", w * DJ, G, G)
-        elif need_fluid:
-            if "rho0_f" in want:
-                src = Pi.get("f", np.zeros_like(rho_q))
-                if self.fluid_source is not None:
-                    src = src + self.fluid_source(rho_q, a.X[:, sl], ctx.t)[0]
-                if self.fluid_forcing is not None:
-                    src = src + np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
-                flux = np.einsum("eq,eqd,eqad->ea", w * DJ, gp, G)
-                res["rho0_f"] = np.einsum("eq,eqa->ea", w * (rate("rho0_f", rho_q) - src), N) - flux
+                if lumped:          # storage and sources at the nodes, the forcing a load
+                    src = Pi_n.get("f", np.zeros_like(rho_e))
+                    if self.fluid_source is not None:
+                        src = src + self.fluid_source(rho_e, Xn, ctx.t)[0]
+                    res["rho0_f"] = m_e * (nodal_rate("rho0_f", rho_e) - src) - flux
+                    if self.fluid_forcing is not None:
+                        f = np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
+                        res["rho0_f"] -= np.einsum("eq,eqa->ea", w * f, N)
+                else:
+                    src = Pi.get("f", np.zeros_like(rho_q))
+                    if self.fluid_source is not None:
+                        src = src + self.fluid_source(rho_q, a.X[:, sl], ctx.t)[0]
+                    if self.fluid_forcing is not None:
+                        src = src + np.asarray(self.fluid_forcing(a.X[:, sl], ctx.t), float)
+                    res["rho0_f"] = np.einsum("eq,eqa->ea", w * (rate("rho0_f", rho_q) - src),
+                                              N) - flux
                 if terms is not None:
                     terms["rho0_f"] = flux
             if ("rho0_f", "u") in jac:
                 gG = np.einsum("eqd,eqad->eqa", gp, G)
                 mats["rho0_f", "u"] = -_pair(w * DJ, gG, mB)
             if ("rho0_f", "rho0_f") in jac:
-                c = np.full_like(rho_q, sw.a[0] / ctx.dt)
+                rho_at, X_at = (rho_e, Xn) if lumped else (rho_q, a.X[:, sl])
+                c = np.full_like(rho_at, sw.a[0] / ctx.dt)
                 if self.fluid_source is not None:
-                    c = c - self.fluid_source(rho_q, a.X[:, sl], ctx.t)[1]
-                mats["rho0_f", "rho0_f"] = _mass(w * c, N)
+                    c = c - self.fluid_source(rho_at, X_at, ctx.t)[1]
+                mats["rho0_f", "rho0_f"] = diagonal(m_e * c) if lumped else _mass(w * c, N)
             if ("rho0_f", "p") in jac:
                 mats["rho0_f", "p"] = -_stiffness(w * DJ, G)
 
